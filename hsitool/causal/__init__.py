@@ -1,0 +1,1 @@
+"""hsitool.causal stage."""

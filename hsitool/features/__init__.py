@@ -1,0 +1,1 @@
+"""hsitool.features stage."""

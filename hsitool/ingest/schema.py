@@ -1,0 +1,156 @@
+"""The common track schema (version 1): Arrow columns in memory, protobuf messages in MCAP.
+
+See ``docs/schema.md`` for the full description. In short:
+
+* ``/tracks``: one ``foxglove.PointCloud`` per time step holding every agent seen at that step,
+  with packed little-endian fields ``x, y, z, vx, vy, heading`` (float64, metres, m/s, radians;
+  NaN where the source has no velocity or heading) and ``agent`` (uint32, index into ``/agents``).
+  Rerun's and Foxglove's MCAP readers draw it as points.
+* ``/agents``: ``hsitool.AgentInfo`` (index, id, kind, source_name), logged once per agent, at or
+  before its first appearance.
+* ``/goals``: ``hsitool.Goal`` (id, x, y, radius) and ``/obstacles``: ``hsitool.StaticObstacle``
+  (id, polygon xs / ys or a point with a radius), logged once at the log's start.
+* metadata record ``hsitool``: schema version, dataset, source file, frame rate, units and
+  conversions, converter and version, row counts (read, written, dropped by reason).
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+
+__all__ = [
+    "AGENTS_TOPIC",
+    "AGENT_KINDS",
+    "GOALS_TOPIC",
+    "GOAL_SCHEMA",
+    "METADATA_NAME",
+    "OBSTACLES_TOPIC",
+    "POINT_DTYPE",
+    "SCHEMA_VERSION",
+    "TRACKS_TOPIC",
+    "TRACK_SCHEMA",
+    "custom_messages",
+]
+
+SCHEMA_VERSION = "1"
+TRACKS_TOPIC = "/tracks"
+AGENTS_TOPIC = "/agents"
+GOALS_TOPIC = "/goals"
+OBSTACLES_TOPIC = "/obstacles"
+METADATA_NAME = "hsitool"
+FRAME_ID = "world"
+
+AGENT_KINDS = ("human", "robot", "object")
+
+#: In-memory layout of one agent state, as packed in a ``/tracks`` PointCloud.
+POINT_DTYPE = np.dtype(
+    [
+        ("x", "<f8"),
+        ("y", "<f8"),
+        ("z", "<f8"),
+        ("vx", "<f8"),
+        ("vy", "<f8"),
+        ("heading", "<f8"),
+        ("agent", "<u4"),
+    ]
+)
+
+#: Arrow schema of the batches that converters write and ``read_tracks`` yields.
+TRACK_SCHEMA = pa.schema(
+    [
+        pa.field("t", pa.float64(), nullable=False),
+        pa.field("agent_id", pa.string(), nullable=False),
+        pa.field("kind", pa.string(), nullable=False),
+        pa.field("x", pa.float64(), nullable=False),
+        pa.field("y", pa.float64(), nullable=False),
+        pa.field("z", pa.float64()),
+        pa.field("vx", pa.float64()),
+        pa.field("vy", pa.float64()),
+        pa.field("heading", pa.float64()),
+    ]
+)
+
+GOAL_SCHEMA = pa.schema(
+    [
+        pa.field("goal_id", pa.string(), nullable=False),
+        pa.field("x", pa.float64(), nullable=False),
+        pa.field("y", pa.float64(), nullable=False),
+        pa.field("radius", pa.float64(), nullable=False),
+    ]
+)
+
+
+@functools.cache
+def custom_messages() -> dict[str, Any]:
+    """Build the ``hsitool.*`` protobuf message classes at run time (no generated code)."""
+    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+
+    fdp = descriptor_pb2.FileDescriptorProto(
+        name="hsitool/schema_v1.proto", package="hsitool", syntax="proto3"
+    )
+    t = descriptor_pb2.FieldDescriptorProto
+
+    def add(name: str, fields: list[tuple[str, int, bool]]) -> None:
+        msg = fdp.message_type.add(name=name)
+        for number, (fname, ftype, repeated) in enumerate(fields, start=1):
+            label = t.LABEL_REPEATED if repeated else t.LABEL_OPTIONAL
+            msg.field.add(name=fname, number=number, type=ftype, label=label)
+
+    add(
+        "AgentInfo",
+        [
+            ("index", t.TYPE_UINT32, False),
+            ("id", t.TYPE_STRING, False),
+            ("kind", t.TYPE_STRING, False),
+            ("source_name", t.TYPE_STRING, False),
+        ],
+    )
+    add(
+        "Goal",
+        [
+            ("id", t.TYPE_STRING, False),
+            ("x", t.TYPE_DOUBLE, False),
+            ("y", t.TYPE_DOUBLE, False),
+            ("radius", t.TYPE_DOUBLE, False),
+        ],
+    )
+    add(
+        "StaticObstacle",
+        [
+            ("id", t.TYPE_STRING, False),
+            ("xs", t.TYPE_DOUBLE, True),
+            ("ys", t.TYPE_DOUBLE, True),
+            ("radius", t.TYPE_DOUBLE, False),
+        ],
+    )
+    pool = descriptor_pool.DescriptorPool()
+    fd = pool.Add(fdp)
+    return {
+        name: message_factory.GetMessageClass(fd.message_types_by_name[name])
+        for name in ("AgentInfo", "Goal", "StaticObstacle")
+    }
+
+
+def file_descriptor_set(message_class: Any) -> bytes:
+    """Serialized FileDescriptorSet of a message class and its dependencies (MCAP schema data)."""
+    from google.protobuf import descriptor_pb2
+
+    fds = descriptor_pb2.FileDescriptorSet()
+    seen: set[str] = set()
+
+    def visit(fd: Any) -> None:
+        if fd.name in seen:
+            return
+        seen.add(fd.name)
+        for dep in fd.dependencies:
+            visit(dep)
+        proto = descriptor_pb2.FileDescriptorProto()
+        fd.CopyToProto(proto)
+        fds.file.append(proto)
+
+    visit(message_class.DESCRIPTOR.file)
+    return fds.SerializeToString()

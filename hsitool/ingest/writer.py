@@ -1,0 +1,415 @@
+"""Streaming writer of common-schema MCAP logs.
+
+Converters hand :class:`TrackWriter` Arrow batches of :data:`TRACK_SCHEMA` rows in time order; the
+writer groups rows of equal time into one ``/tracks`` message per time step, registers agents as
+they first appear, and writes goals, obstacles and a metadata record of row counts. The file is
+written under a temporary name and renamed on :meth:`TrackWriter.close`; an error or interruption
+leaves nothing at the output path.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+
+from hsitool.errors import IngestError
+from hsitool.ingest.schema import (
+    AGENT_KINDS,
+    AGENTS_TOPIC,
+    FRAME_ID,
+    GOALS_TOPIC,
+    METADATA_NAME,
+    OBSTACLES_TOPIC,
+    POINT_DTYPE,
+    SCHEMA_VERSION,
+    TRACKS_TOPIC,
+    custom_messages,
+    file_descriptor_set,
+)
+
+__all__ = ["Obstacle", "SourceInfo", "TrackWriter", "WriteSummary"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class SourceInfo:
+    """Where a log came from; stored in the ``hsitool`` metadata record."""
+
+    dataset: str
+    source_file: str
+    converter: str
+    run: str = ""
+    frame_rate_hz: float | None = None
+    conversions: str = ""
+    extra: dict[str, str] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A static obstacle: a polygon (xs, ys) or, with one vertex, a disc of ``radius``."""
+
+    obstacle_id: str
+    xs: tuple[float, ...]
+    ys: tuple[float, ...]
+    radius: float = 0.0
+
+
+@dataclass
+class WriteSummary:
+    """What a conversion wrote and dropped."""
+
+    path: str
+    rows_read: int
+    rows_written: int
+    frames: int
+    agents: int
+    dropped: dict[str, int]
+    t_start: float | None
+    t_end: float | None
+
+    @property
+    def rows_dropped(self) -> int:
+        return sum(self.dropped.values())
+
+
+def _varint(value: int) -> bytes:
+    out = bytearray()
+    while True:
+        byte = value & 0x7F
+        value >>= 7
+        if value:
+            out.append(byte | 0x80)
+        else:
+            out.append(byte)
+            return bytes(out)
+
+
+def _pointcloud_template() -> tuple[Any, bytes]:
+    from foxglove_schemas_protobuf.PackedElementField_pb2 import PackedElementField
+    from foxglove_schemas_protobuf.PointCloud_pb2 import PointCloud
+
+    f64, u32 = PackedElementField.FLOAT64, PackedElementField.UINT32
+    fields = [
+        PackedElementField(
+            name=name, offset=POINT_DTYPE.fields[name][1], type=u32 if name == "agent" else f64
+        )
+        for name in POINT_DTYPE.names or ()
+    ]
+    msg = PointCloud(frame_id=FRAME_ID, point_stride=POINT_DTYPE.itemsize, fields=fields)
+    msg.pose.orientation.w = 1.0
+    # field numbers of foxglove.PointCloud: timestamp = 1, data = 6 (checked in tests)
+    return PointCloud, msg.SerializeToString()
+
+
+class TrackWriter:
+    """Write a common-schema MCAP log from time-ordered Arrow batches.
+
+    Use as a context manager; leaving the block normally finishes and renames the file, leaving it
+    through an exception removes the temporary file.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        source: SourceInfo,
+        *,
+        goals: pa.Table | None = None,
+        obstacles: list[Obstacle] | None = None,
+        chunk_size: int = 4 * 1024 * 1024,
+        compression: str = "zstd",
+    ) -> None:
+        from mcap.writer import CompressionType, Writer
+
+        self.path = Path(path)
+        self.source = source
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
+        self._fh = open(self._tmp, "wb")  # noqa: SIM115 - closed in close()/abort()
+        comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4}.get(
+            compression, CompressionType.NONE
+        )
+        from hsitool import __version__
+
+        self._w = Writer(self._fh, chunk_size=chunk_size, compression=comp)
+        self._w.start(profile="", library=f"hsitool {__version__}")
+        pc_class, self._template = _pointcloud_template()
+        msgs = custom_messages()
+        self._agent_cls = msgs["AgentInfo"]
+        ch: dict[str, int] = {}
+        for topic, cls in (
+            (TRACKS_TOPIC, pc_class),
+            (AGENTS_TOPIC, msgs["AgentInfo"]),
+            (GOALS_TOPIC, msgs["Goal"]),
+            (OBSTACLES_TOPIC, msgs["StaticObstacle"]),
+        ):
+            sid = self._w.register_schema(
+                name=cls.DESCRIPTOR.full_name,
+                encoding="protobuf",
+                data=file_descriptor_set(cls),
+            )
+            ch[topic] = self._w.register_channel(
+                topic=topic,
+                message_encoding="protobuf",
+                schema_id=sid,
+                metadata={"hsitool_schema_version": SCHEMA_VERSION},
+            )
+        self._ch = ch
+        self._agents: dict[str, int] = {}
+        self._agent_kind: list[str] = []
+        self._pending: pa.RecordBatch | None = None
+        self._last_t: float | None = None
+        self._t_start: float | None = None
+        self._rows_read = 0
+        self._rows_written = 0
+        self._frames = 0
+        self._dropped: Counter[str] = Counter()
+        self._closed = False
+        self._goal_rows = 0
+        self._static_time = 0
+        self._goals = goals
+        self._obstacles = obstacles or []
+
+    # -- context manager -------------------------------------------------------------------
+    def __enter__(self) -> TrackWriter:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+    # -- counting --------------------------------------------------------------------------
+    def count_read(self, rows: int) -> None:
+        """Count source rows read (for the row accounting in the metadata)."""
+        self._rows_read += rows
+
+    def count_dropped(self, reason: str, rows: int) -> None:
+        """Count source rows dropped for ``reason`` (reported in metadata and summary)."""
+        if rows:
+            self._dropped[reason] += int(rows)
+
+    # -- writing ---------------------------------------------------------------------------
+    def write_batch(self, batch: pa.RecordBatch | pa.Table) -> None:
+        """Append rows (columns t, agent_id, kind, x, y and optionally z, vx, vy, heading)."""
+        if isinstance(batch, pa.Table):
+            batch = batch.combine_chunks().to_batches()[0] if batch.num_rows else None
+            if batch is None:
+                return
+        if batch.num_rows == 0:
+            return
+        batch = _normalise(batch)
+        if self._pending is not None:
+            batch = pa.Table.from_batches([self._pending, batch]).combine_chunks().to_batches()[0]
+            self._pending = None
+        t = batch.column("t").to_numpy()
+        if np.any(np.diff(t) < 0) or (self._last_t is not None and t[0] < self._last_t):
+            bad = int(np.argmax(np.diff(t) < 0)) if np.any(np.diff(t) < 0) else 0
+            raise IngestError(
+                f"{self.source.source_file}: time goes back at t={t[bad]!r} s "
+                "(rows must be in time order)"
+            )
+        # hold back the last time step: it may continue in the next batch
+        last = int(np.searchsorted(t, t[-1], side="left"))
+        self._pending = batch.slice(last)
+        if last:
+            self._write_frames(batch.slice(0, last))
+
+    def _agent_indices(self, batch: pa.RecordBatch) -> np.ndarray:
+        enc = pc.dictionary_encode(batch.column("agent_id"))
+        kinds = batch.column("kind").to_numpy(zero_copy_only=False)
+        codes = enc.indices.to_numpy()
+        local_to_global = np.empty(len(enc.dictionary), dtype=np.uint32)
+        first_rows = np.full(len(enc.dictionary), -1, dtype=np.int64)
+        order = np.arange(len(codes))[::-1]
+        first_rows[codes[order]] = order  # first occurrence of each local code
+        for local, agent_id in enumerate(enc.dictionary.to_pylist()):
+            idx = self._agents.get(agent_id)
+            if idx is None:
+                kind = str(kinds[first_rows[local]])
+                if kind not in AGENT_KINDS:
+                    raise IngestError(f"agent {agent_id!r}: unknown kind {kind!r}")
+                idx = len(self._agent_kind)
+                self._agents[agent_id] = idx
+                self._agent_kind.append(kind)
+                t0 = int(round(float(batch.column("t")[first_rows[local]].as_py()) * 1e9))
+                msg = self._agent_cls(
+                    index=idx, id=agent_id, kind=kind, source_name=_source_name(agent_id)
+                )
+                self._w.add_message(
+                    self._ch[AGENTS_TOPIC], log_time=t0, data=msg.SerializeToString(),
+                    publish_time=t0,
+                )
+            local_to_global[local] = idx
+        return local_to_global[codes]
+
+    def _write_frames(self, batch: pa.RecordBatch) -> None:
+        t = batch.column("t").to_numpy()
+        if self._t_start is None:
+            self._t_start = float(t[0])
+            self._write_static(int(round(t[0] * 1e9)))
+        agent = self._agent_indices(batch)
+        pts = np.empty(len(t), dtype=POINT_DTYPE)
+        for name in ("x", "y", "z", "vx", "vy", "heading"):
+            pts[name] = batch.column(name).to_numpy(zero_copy_only=False)
+        pts["agent"] = agent
+        starts = np.flatnonzero(np.r_[True, t[1:] != t[:-1]])
+        frame_of_row = np.repeat(np.arange(len(starts)), np.diff(np.r_[starts, len(t)]))
+        order = np.lexsort((agent, frame_of_row))
+        pts = pts[order]
+        dup = np.r_[False, (frame_of_row[1:] == frame_of_row[:-1]) & (pts["agent"][1:] == pts["agent"][:-1])]
+        if dup.any():
+            self.count_dropped("duplicate_agent_at_time", int(dup.sum()))
+            keep = ~dup
+            pts = pts[keep]
+            frame_of_row = frame_of_row[keep]
+            starts = np.flatnonzero(np.r_[True, frame_of_row[1:] != frame_of_row[:-1]])
+        ends = np.r_[starts[1:], len(pts)]
+        ns = np.round(t[np.r_[np.flatnonzero(np.r_[True, t[1:] != t[:-1]])]] * 1e9).astype(np.int64)
+        raw = pts.tobytes()
+        stride = POINT_DTYPE.itemsize
+        template = self._template
+        add = self._w.add_message
+        chan = self._ch[TRACKS_TOPIC]
+        for k in range(len(starts)):
+            stamp = int(ns[k])
+            sec, nsec = divmod(stamp, 1_000_000_000)
+            ts = b"\x08" + _varint(sec & 0xFFFFFFFFFFFFFFFF) + (b"\x10" + _varint(nsec) if nsec else b"")
+            data = raw[starts[k] * stride : ends[k] * stride]
+            payload = b"".join(
+                (template, b"\x0a", _varint(len(ts)), ts, b"\x32", _varint(len(data)), data)
+            )
+            add(chan, log_time=stamp, data=payload, publish_time=stamp)
+        self._frames += len(starts)
+        self._rows_written += len(pts)
+        self._last_t = float(t[-1])
+
+    def _write_static(self, stamp: int) -> None:
+        msgs = custom_messages()
+        if self._goals is not None:
+            for row in self._goals.to_pylist():
+                m = msgs["Goal"](
+                    id=str(row["goal_id"]), x=row["x"], y=row["y"], radius=row["radius"]
+                )
+                self._w.add_message(
+                    self._ch[GOALS_TOPIC], log_time=stamp, data=m.SerializeToString(),
+                    publish_time=stamp,
+                )
+                self._goal_rows += 1
+        for ob in self._obstacles:
+            m = msgs["StaticObstacle"](
+                id=ob.obstacle_id, xs=list(ob.xs), ys=list(ob.ys), radius=ob.radius
+            )
+            self._w.add_message(
+                self._ch[OBSTACLES_TOPIC], log_time=stamp, data=m.SerializeToString(),
+                publish_time=stamp,
+            )
+
+    # -- finishing -------------------------------------------------------------------------
+    def close(self) -> WriteSummary:
+        """Flush, write the metadata record and summary, and rename into place."""
+        if self._closed:
+            return self.summary
+        try:
+            if self._pending is not None and self._pending.num_rows:
+                self._write_frames(self._pending)
+            self._pending = None
+            if self._t_start is None:
+                self._write_static(0)
+            meta = {
+                "schema_version": SCHEMA_VERSION,
+                "dataset": self.source.dataset,
+                "source_file": self.source.source_file,
+                "run": self.source.run,
+                "frame_rate_hz": "" if self.source.frame_rate_hz is None
+                else repr(float(self.source.frame_rate_hz)),
+                "units": "m, m/s, rad, s",
+                "conversions": self.source.conversions,
+                "converter": self.source.converter,
+                "rows_read": str(self._rows_read),
+                "rows_written": str(self._rows_written),
+                "rows_dropped": str(sum(self._dropped.values())),
+                "frames": str(self._frames),
+                "agents": str(len(self._agent_kind)),
+                "goals": str(self._goal_rows),
+                **{f"dropped.{k}": str(v) for k, v in sorted(self._dropped.items())},
+                **{f"extra.{k}": str(v) for k, v in sorted(self.source.extra.items())},
+            }
+            from hsitool import __version__
+
+            meta["converter_version"] = __version__
+            self._w.add_metadata(METADATA_NAME, meta)
+            self._w.finish()
+            self._fh.close()
+            os.replace(self._tmp, self.path)
+        except BaseException:
+            self.abort()
+            raise
+        self._closed = True
+        self.summary = WriteSummary(
+            path=str(self.path),
+            rows_read=self._rows_read,
+            rows_written=self._rows_written,
+            frames=self._frames,
+            agents=len(self._agent_kind),
+            dropped=dict(self._dropped),
+            t_start=self._t_start,
+            t_end=self._last_t,
+        )
+        log.info(
+            "wrote %s: %d states in %d frames, %d agents, %d rows dropped",
+            self.path, self._rows_written, self._frames, len(self._agent_kind),
+            sum(self._dropped.values()),
+        )
+        return self.summary
+
+    def abort(self) -> None:
+        """Discard the temporary file."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._fh.close()
+        finally:
+            if self._tmp.exists():
+                self._tmp.unlink()
+
+
+def _source_name(agent_id: str) -> str:
+    return agent_id.rsplit("/", 1)[-1]
+
+
+def _normalise(batch: pa.RecordBatch) -> pa.RecordBatch:
+    """Cast to the track schema, fill optional columns with NaN, drop rows without a position."""
+    n = batch.num_rows
+    cols: dict[str, pa.Array] = {}
+    names = set(batch.schema.names)
+    for req in ("t", "agent_id", "kind", "x", "y"):
+        if req not in names:
+            raise IngestError(f"track batch lacks column {req!r}")
+    for name in ("t", "x", "y", "z", "vx", "vy", "heading"):
+        if name in names:
+            cols[name] = pc.cast(batch.column(name), pa.float64())
+        else:
+            cols[name] = pa.array(np.zeros(n) if name == "z" else np.full(n, np.nan))
+    cols["agent_id"] = pc.cast(batch.column("agent_id"), pa.string())
+    cols["kind"] = pc.cast(batch.column("kind"), pa.string())
+    out = pa.RecordBatch.from_pydict(
+        {k: cols[k] for k in ("t", "agent_id", "kind", "x", "y", "z", "vx", "vy", "heading")}
+    )
+    return out
