@@ -59,8 +59,11 @@ def _register() -> None:
     from hsitool.ingest import cli as ingest_cli
     from hsitool.sim import cli as sim_cli
     from hsitool.viz import cli as viz_cli
+    from hsitool import pipeline as pipeline_cli
 
-    for module in (ingest_cli, sim_cli, features_cli, causal_cli, viz_cli, batch_cli):
+    for module in (
+        ingest_cli, sim_cli, features_cli, causal_cli, viz_cli, pipeline_cli, batch_cli
+    ):
         module.register(app)
 
 
