@@ -1,0 +1,315 @@
+"""From a features table to the contiguous series the causal stage works on.
+
+Every agent's track segment is its own series; a row with a missing value (NaN / null) in one of
+the chosen variables splits a segment too, so lagged pairs never bridge a gap. The series are
+handed to tigramite as separate datasets of one ``DataFrame`` (``analysis_mode='multiple'``),
+never concatenated.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pyarrow as pa
+
+from hsitool.errors import CausalError
+
+if TYPE_CHECKING:
+    from tigramite.data_processing import DataFrame
+
+__all__ = [
+    "DEFAULT_VARIABLES",
+    "Series",
+    "SeriesSet",
+    "block_bootstrap",
+    "build_series",
+    "cap_samples",
+    "default_variables",
+    "load_table",
+    "scenario_of",
+    "to_dataframe",
+]
+
+log = logging.getLogger(__name__)
+
+DEFAULT_VARIABLES: Mapping[str, tuple[str, ...]] = {
+    "human-goal": ("theta_g", "d_g", "v"),
+    "moving-obstacles": ("d_g", "v", "risk"),
+}
+
+
+@dataclass(frozen=True)
+class Series:
+    """One contiguous series: ``values[k, i]`` is variable ``i`` at time ``t[k]``."""
+
+    agent_id: str
+    segment: int
+    t: np.ndarray
+    values: np.ndarray
+
+
+@dataclass
+class SeriesSet:
+    """The series of one analysis, with what was left out and the standardisation applied."""
+
+    variables: list[str]
+    series: list[Series]
+    dropped: dict[str, int] = field(default_factory=dict)
+    skipped_agents: list[str] = field(default_factory=list)
+    mean: np.ndarray | None = None
+    std: np.ndarray | None = None
+
+    @property
+    def n_samples(self) -> int:
+        """Total number of time steps over all series."""
+        return sum(len(s.t) for s in self.series)
+
+    @property
+    def agents(self) -> list[str]:
+        """The agents that contribute at least one series, sorted."""
+        return sorted({s.agent_id for s in self.series})
+
+    def summary(self) -> dict[str, Any]:
+        """A JSON-able description (counts only; deterministic)."""
+        return {
+            "n_series": len(self.series),
+            "n_samples": self.n_samples,
+            "n_agents": len(self.agents),
+            "dropped": dict(sorted(self.dropped.items())),
+            "skipped_agents": list(self.skipped_agents),
+        }
+
+
+def scenario_of(features_dir: str | Path) -> str | None:
+    """The scenario recorded in a features folder's manifest, if any."""
+    from hsitool.manifest import read_manifest
+
+    manifest = read_manifest(features_dir)
+    if not manifest:
+        return None
+    scenario = manifest.get("params", {}).get("scenario")
+    return str(scenario) if scenario else None
+
+
+def default_variables(scenario: str | None, columns: Sequence[str] = ()) -> list[str]:
+    """The paper's variables of a scenario; without one, guess it from the columns."""
+    if scenario is None:
+        scenario = "moving-obstacles" if "risk" in columns else "human-goal"
+    if scenario not in DEFAULT_VARIABLES:
+        raise CausalError(
+            f"unknown scenario '{scenario}' (known: {', '.join(DEFAULT_VARIABLES)}); "
+            "pass the variables explicitly"
+        )
+    return list(DEFAULT_VARIABLES[scenario])
+
+
+def load_table(
+    features_dir: str | Path,
+    variables: Sequence[str],
+    *,
+    agents: Sequence[str] | None = None,
+    only_kept: bool = True,
+) -> pa.Table:
+    """Read the columns the causal stage needs from a features folder."""
+    from hsitool.features.store import load_features
+
+    return load_features(
+        features_dir,
+        agents=list(agents) if agents else None,
+        columns=["t", "agent_id", "segment", *variables],
+        only_kept=only_kept,
+    )
+
+
+def _column(table: pa.Table, name: str) -> np.ndarray:
+    col = table.column(name).combine_chunks()
+    if pa.types.is_boolean(col.type):
+        col = col.cast(pa.float64())
+    values = col.to_numpy(zero_copy_only=False)
+    return np.asarray(values, dtype=np.float64)
+
+
+def _runs(finite: np.ndarray) -> list[tuple[int, int]]:
+    """Half-open index ranges of the runs of True in a boolean vector."""
+    padded = np.concatenate([[False], finite, [False]])
+    edges = np.flatnonzero(np.diff(padded.astype(np.int8)))
+    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+
+
+def build_series(
+    table: pa.Table,
+    variables: Sequence[str],
+    *,
+    min_length: int = 10,
+    standardise: bool = False,
+    check_constant: bool = True,
+    skip_bad_agents: bool = False,
+) -> SeriesSet:
+    """Cut a features table (sorted by agent, segment, t) into contiguous finite series.
+
+    Series shorter than ``min_length`` are dropped and counted. An agent left with no series, or
+    with a variable that never changes over all its samples, is an error naming the agent (or,
+    with ``skip_bad_agents``, is left out with a warning). ``standardise`` z-scores each variable
+    with the mean and standard deviation pooled over all retained series.
+    """
+    missing = [v for v in variables if v not in table.column_names]
+    if missing:
+        raise CausalError(f"features lack the variables {missing}")
+    if not variables:
+        raise CausalError("no variables chosen")
+    from hsitool.features.store import iter_segments
+
+    dropped: dict[str, int] = {}
+    per_agent: dict[str, list[Series]] = {}
+    longest: dict[str, int] = {}
+    for agent_id, segment, rows in iter_segments(table):
+        values = np.column_stack([_column(rows, v) for v in variables])
+        t = _column(rows, "t")
+        finite = np.isfinite(values).all(axis=1)
+        n_bad = int((~finite).sum())
+        if n_bad:
+            dropped["missing_rows"] = dropped.get("missing_rows", 0) + n_bad
+        per_agent.setdefault(agent_id, [])
+        for a, b in _runs(finite):
+            longest[agent_id] = max(longest.get(agent_id, 0), b - a)
+            if b - a < min_length:
+                dropped["short_series"] = dropped.get("short_series", 0) + 1
+                dropped["short_series_rows"] = dropped.get("short_series_rows", 0) + (b - a)
+                continue
+            per_agent[agent_id].append(Series(agent_id, segment, t[a:b], values[a:b]))
+
+    kept: list[Series] = []
+    skipped: list[str] = []
+    for agent_id in sorted(per_agent):
+        problem = _agent_problem(
+            agent_id, per_agent[agent_id], variables, min_length, longest, check_constant
+        )
+        if problem is None:
+            kept.extend(per_agent[agent_id])
+            continue
+        if not skip_bad_agents:
+            raise CausalError(f"{problem}; use --skip-bad-agents to leave such agents out")
+        log.warning("%s: agent left out", problem)
+        skipped.append(agent_id)
+    if not kept:
+        raise CausalError(
+            f"no series of at least {min_length} samples in {len(per_agent)} agent(s)"
+            + (f" (left out: {', '.join(skipped)})" if skipped else "")
+        )
+    out = SeriesSet(list(variables), kept, dropped, skipped)
+    if standardise:
+        out = _standardise(out)
+    return out
+
+
+def _agent_problem(
+    agent_id: str,
+    series: list[Series],
+    variables: Sequence[str],
+    min_length: int,
+    longest: Mapping[str, int],
+    check_constant: bool,
+) -> str | None:
+    if not series:
+        return (
+            f"agent '{agent_id}': no contiguous series of at least {min_length} samples "
+            f"(longest {longest.get(agent_id, 0)} samples)"
+        )
+    if not check_constant:
+        return None
+    stacked = np.concatenate([s.values for s in series])
+    spread = stacked.max(axis=0) - stacked.min(axis=0)
+    scale = np.maximum(np.abs(stacked).max(axis=0), 1.0)
+    for i, name in enumerate(variables):
+        if spread[i] <= 1e-12 * scale[i]:
+            return (
+                f"agent '{agent_id}': variable '{name}' is constant ({stacked[0, i]:g}) "
+                f"over its {len(stacked)} samples"
+            )
+    return None
+
+
+def _standardise(data: SeriesSet) -> SeriesSet:
+    stacked = np.concatenate([s.values for s in data.series])
+    mean = stacked.mean(axis=0)
+    std = stacked.std(axis=0)
+    for i, name in enumerate(data.variables):
+        if not std[i] > 0:
+            raise CausalError(f"variable '{name}' is constant over all agents")
+    series = [replace(s, values=(s.values - mean) / std) for s in data.series]
+    return replace(data, series=series, mean=mean, std=std)
+
+
+def cap_samples(data: SeriesSet, max_samples: int | None, *, block: int = 50) -> SeriesSet:
+    """Keep at most ``max_samples`` time steps as evenly spread contiguous blocks.
+
+    Each series is cut into blocks of ``block`` steps (a shorter series is one block); every
+    k-th block over all series is kept, each as its own series, so the whole time span stays
+    represented and no lagged pair bridges a removed part. Deterministic.
+    """
+    total = data.n_samples
+    if max_samples is None or total <= max_samples:
+        return data
+    if max_samples < block:
+        raise CausalError(f"max_samples={max_samples} is below the block length {block}")
+    blocks: list[Series] = []
+    for s in data.series:
+        n = len(s.t)
+        if n < 2 * block:
+            blocks.append(s)
+            continue
+        for a in range(0, n - block + 1, block):
+            b = n if a + 2 * block > n else a + block
+            blocks.append(replace(s, t=s.t[a:b], values=s.values[a:b]))
+    mean_len = total / len(blocks)
+    n_keep = max(1, min(len(blocks), math.floor(max_samples / mean_len)))
+    picks = np.unique(np.floor(np.arange(n_keep) * len(blocks) / n_keep).astype(int))
+    chosen = [blocks[i] for i in picks]
+    dropped = dict(data.dropped)
+    dropped["capped_rows"] = total - sum(len(s.t) for s in chosen)
+    log.info(
+        "max_samples=%d: kept %d of %d blocks (%d of %d samples)",
+        max_samples,
+        len(chosen),
+        len(blocks),
+        total - dropped["capped_rows"],
+        total,
+    )
+    return replace(data, series=chosen, dropped=dropped)
+
+
+def block_bootstrap(
+    data: SeriesSet, rng: np.random.Generator, *, block: int, min_length: int
+) -> list[np.ndarray]:
+    """One two-level block-bootstrap resample, as a list of arrays (one dataset each).
+
+    First the series are drawn with replacement (so many short tracks still vary), then each
+    drawn series is rebuilt from ``ceil(T / block)`` blocks of ``block`` steps with random starts
+    (moving-block bootstrap); every block is its own dataset, so no lagged pair joins two blocks.
+    """
+    picks = rng.integers(0, len(data.series), size=len(data.series))
+    out: list[np.ndarray] = []
+    for k in picks:
+        x = data.series[int(k)].values
+        n = len(x)
+        length = max(min(block, n), min_length)
+        if n <= length:
+            out.append(x)
+            continue
+        starts = rng.integers(0, n - length + 1, size=math.ceil(n / length))
+        out.extend(x[s : s + length] for s in starts)
+    return out
+
+
+def to_dataframe(datasets: Sequence[np.ndarray], variables: Sequence[str]) -> DataFrame:
+    """A tigramite multiple-dataset ``DataFrame`` of the given arrays (time x variables)."""
+    from tigramite.data_processing import DataFrame
+
+    data = {i: np.ascontiguousarray(x, dtype=np.float64) for i, x in enumerate(datasets)}
+    return DataFrame(data, analysis_mode="multiple", var_names=list(variables))

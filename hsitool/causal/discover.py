@@ -1,0 +1,333 @@
+"""Causal discovery: tigramite PCMCI over the agents' series, with optional bootstrap confidence.
+
+Defaults follow Castri et al. (2022): GPDC with analytic significance, lag exactly 1
+(``tau_min = tau_max = 1``), ``alpha = 0.05``, no contemporaneous links. Every agent segment is
+a separate dataset of a multiple-dataset tigramite ``DataFrame``.
+"""
+
+from __future__ import annotations
+
+import logging
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+
+from hsitool.causal.citests import make_test
+from hsitool.causal.data import (
+    SeriesSet,
+    block_bootstrap,
+    build_series,
+    cap_samples,
+    default_variables,
+    load_table,
+    scenario_of,
+    to_dataframe,
+)
+from hsitool.causal.graph import AutoLink, CausalGraph, Link
+from hsitool.errors import CausalError
+
+__all__ = ["discover", "parse_link", "run_discover"]
+
+log = logging.getLogger(__name__)
+
+_Matrices = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+def parse_link(spec: str) -> tuple[str, str]:
+    """``"SRC->DST"`` as ``(SRC, DST)``."""
+    parts = spec.split("->")
+    if len(parts) != 2 or not parts[0].strip() or not parts[1].strip():
+        raise CausalError(f"bad link '{spec}': expected SRC->DST, e.g. v->d_g")
+    return parts[0].strip(), parts[1].strip()
+
+
+def _pairs(
+    specs: Sequence[str | tuple[str, str]], variables: Sequence[str], what: str
+) -> set[tuple[str, str]]:
+    out: set[tuple[str, str]] = set()
+    for spec in specs:
+        src, dst = parse_link(spec) if isinstance(spec, str) else spec
+        for name in (src, dst):
+            if name not in variables:
+                raise CausalError(f"--{what} {src}->{dst}: '{name}' is not one of {variables}")
+        out.add((src, dst))
+    return out
+
+
+def _link_assumptions(
+    variables: Sequence[str],
+    tau_min: int,
+    tau_max: int,
+    forbid: set[tuple[str, str]],
+    require: set[tuple[str, str]],
+) -> dict[int, dict[tuple[int, int], str]]:
+    assumptions: dict[int, dict[tuple[int, int], str]] = {}
+    for j, target in enumerate(variables):
+        assumptions[j] = {}
+        for i, source in enumerate(variables):
+            if (source, target) in forbid:
+                continue
+            mark = "-->" if (source, target) in require else "-?>"
+            for tau in range(tau_min, tau_max + 1):
+                assumptions[j][(i, -tau)] = mark
+    return assumptions
+
+
+def _run_pcmci(
+    datasets: Sequence[np.ndarray],
+    variables: Sequence[str],
+    *,
+    test: str,
+    seed: int,
+    tau_min: int,
+    tau_max: int,
+    pc_alpha: float,
+    alpha: float,
+    assumptions: dict[int, dict[tuple[int, int], str]],
+) -> _Matrices:
+    from sklearn.exceptions import ConvergenceWarning
+    from tigramite.pcmci import PCMCI
+
+    pcmci = PCMCI(
+        dataframe=to_dataframe(datasets, variables),
+        cond_ind_test=make_test(test, seed=seed),
+        verbosity=0,
+    )
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ConvergenceWarning)
+        try:
+            results = pcmci.run_pcmci(
+                tau_min=tau_min,
+                tau_max=tau_max,
+                pc_alpha=pc_alpha,
+                alpha_level=alpha,
+                link_assumptions=assumptions,
+            )
+        except (ValueError, np.linalg.LinAlgError) as err:
+            raise CausalError(f"PCMCI failed ({test}): {err}") from err
+    if caught:
+        log.debug("PCMCI: %d library warnings, first: %s", len(caught), caught[0].message)
+    graph = np.asarray(results["graph"]) == "-->"
+    return graph, np.asarray(results["val_matrix"]), np.asarray(results["p_matrix"])
+
+
+def discover(
+    data: pa.Table | str | Path,
+    *,
+    variables: Sequence[str] | None = None,
+    scenario: str | None = None,
+    test: str = "gpdc",
+    tau_min: int = 1,
+    tau_max: int = 1,
+    alpha: float = 0.05,
+    pc_alpha: float = 0.05,
+    agents: Sequence[str] | None = None,
+    only_kept: bool = True,
+    forbid: Sequence[str | tuple[str, str]] = (),
+    require: Sequence[str | tuple[str, str]] = (),
+    bootstrap: int = 0,
+    block_length: int = 20,
+    seed: int = 0,
+    standardise: bool = True,
+    min_length: int = 10,
+    max_samples: int | None = None,
+    skip_bad_agents: bool = False,
+) -> CausalGraph:
+    """Discover the lagged causal graph of a features table (or features folder).
+
+    ``variables`` default to the scenario's (features manifest, else guessed from the columns).
+    ``forbid`` / ``require`` take ``"SRC->DST"`` links (all lags in range); a required link is
+    always reported, with its measured strength and p-value. ``bootstrap = N`` reruns PCMCI on
+    N seeded two-level block-bootstrap resamples (see :func:`block_bootstrap`) and gives each
+    link the share of resamples in which it is significant. ``max_samples`` caps the time steps
+    analysed (evenly spread blocks; GPDC costs ~T^3). The result is a pure function of the data
+    and the parameters.
+    """
+    if tau_min < 1:
+        raise CausalError("tau_min must be at least 1: contemporaneous links are not supported")
+    if tau_max < tau_min:
+        raise CausalError(f"tau_max ({tau_max}) must be at least tau_min ({tau_min})")
+    if not 0 < alpha < 1 or not 0 < pc_alpha <= 1:
+        raise CausalError("alpha and pc_alpha must lie in (0, 1)")
+    if bootstrap < 0:
+        raise CausalError("bootstrap must be >= 0")
+    min_length = max(min_length, 2 * tau_max + 2)
+    table = _as_table(data, variables, scenario, agents, only_kept)
+    if scenario is None and not isinstance(data, pa.Table):
+        scenario = scenario_of(data)
+    names = list(variables) if variables else default_variables(scenario, table.column_names)
+    if len(set(names)) != len(names):
+        raise CausalError(f"repeated variable in {names}")
+    series = build_series(
+        table,
+        names,
+        min_length=min_length,
+        standardise=standardise,
+        skip_bad_agents=skip_bad_agents,
+    )
+    series = cap_samples(series, max_samples)
+    forbid_set = _pairs(forbid, names, "forbid")
+    require_set = _pairs(require, names, "require")
+    if forbid_set & require_set:
+        raise CausalError(f"links both forbidden and required: {sorted(forbid_set & require_set)}")
+    assumptions = _link_assumptions(names, tau_min, tau_max, forbid_set, require_set)
+    run: dict[str, Any] = dict(
+        test=test, tau_min=tau_min, tau_max=tau_max, pc_alpha=pc_alpha, alpha=alpha
+    )
+    log.info(
+        "PCMCI (%s) on %d series, %d samples, variables %s",
+        test,
+        len(series.series),
+        series.n_samples,
+        ", ".join(names),
+    )
+    found, val, pval = _run_pcmci(
+        [s.values for s in series.series], names, seed=seed, assumptions=assumptions, **run
+    )
+    confidence = _bootstrap(series, bootstrap, block_length, min_length, seed, assumptions, run)
+    params: dict[str, Any] = {
+        "variables": names,
+        "scenario": scenario,
+        "test": test,
+        "tau_min": tau_min,
+        "tau_max": tau_max,
+        "alpha": alpha,
+        "pc_alpha": pc_alpha,
+        "agents": list(agents) if agents else None,
+        "only_kept": only_kept,
+        "forbid": [f"{a}->{b}" for a, b in sorted(forbid_set)],
+        "require": [f"{a}->{b}" for a, b in sorted(require_set)],
+        "bootstrap": bootstrap,
+        "block_length": block_length,
+        "seed": seed,
+        "standardise": standardise,
+        "min_length": min_length,
+        "max_samples": max_samples,
+        "skip_bad_agents": skip_bad_agents,
+        "data": series.summary(),
+    }
+    return _to_graph(names, found, val, pval, confidence, require_set, params)
+
+
+def _as_table(
+    data: pa.Table | str | Path,
+    variables: Sequence[str] | None,
+    scenario: str | None,
+    agents: Sequence[str] | None,
+    only_kept: bool,
+) -> pa.Table:
+    if not isinstance(data, pa.Table):
+        names = variables or default_variables(scenario or scenario_of(data))
+        return load_table(data, names, agents=agents, only_kept=only_kept)
+    table = data
+    if agents:
+        table = table.filter(pc.is_in(table.column("agent_id"), pa.array(list(agents))))
+        absent = set(agents) - set(table.column("agent_id").to_pylist())
+        if absent:
+            raise CausalError(f"no features for agents {sorted(absent)}")
+    if only_kept and "kept" in table.column_names:
+        table = table.filter(pc.fill_null(table.column("kept"), False))
+    if "segment" not in table.column_names:
+        table = table.append_column("segment", pa.array(np.zeros(table.num_rows, np.int32)))
+    return table.sort_by([("agent_id", "ascending"), ("segment", "ascending"), ("t", "ascending")])
+
+
+def _bootstrap(
+    series: SeriesSet,
+    n: int,
+    block: int,
+    min_length: int,
+    seed: int,
+    assumptions: dict[int, dict[tuple[int, int], str]],
+    run: dict[str, Any],
+) -> np.ndarray | None:
+    if n == 0:
+        return None
+    from hsitool.progress import progress
+
+    counts: np.ndarray | None = None
+    with progress(f"bootstrap ({run['test']})", total=n) as bar:
+        for b in range(n):
+            rng = np.random.default_rng([seed, b])
+            datasets = block_bootstrap(series, rng, block=block, min_length=min_length)
+            found, _, _ = _run_pcmci(
+                datasets, series.variables, seed=seed + b + 1, assumptions=assumptions, **run
+            )
+            counts = found.astype(np.int64) if counts is None else counts + found
+            bar.advance()
+    assert counts is not None
+    return counts / n
+
+
+def _to_graph(
+    names: list[str],
+    found: np.ndarray,
+    val: np.ndarray,
+    pval: np.ndarray,
+    confidence: np.ndarray | None,
+    require: set[tuple[str, str]],
+    params: dict[str, Any],
+) -> CausalGraph:
+    tau_min, tau_max = int(params["tau_min"]), int(params["tau_max"])
+    links: list[Link] = []
+    auto: dict[str, AutoLink] = {}
+    for j, target in enumerate(names):
+        for i, source in enumerate(names):
+            best: AutoLink | None = None
+            for tau in range(tau_min, tau_max + 1):
+                if not (found[i, j, tau] or (source, target) in require):
+                    continue
+                conf = None if confidence is None else float(confidence[i, j, tau])
+                strength, p = float(val[i, j, tau]), float(pval[i, j, tau])
+                if i != j:
+                    links.append(Link(source, target, tau, strength, p, conf))
+                elif best is None or abs(strength) > abs(best.strength):
+                    best = AutoLink(tau, strength, p, conf)
+            if best is not None:
+                auto[target] = best
+    return CausalGraph(
+        variables=names,
+        tau_min=tau_min,
+        tau_max=tau_max,
+        test=str(params["test"]),
+        alpha=float(params["alpha"]),
+        links=links,
+        autodependency=auto,
+        params=params,
+    )
+
+
+def run_discover(
+    features_dir: str | Path,
+    out_dir: str | Path,
+    **options: Any,
+) -> CausalGraph:
+    """:func:`discover` on a features folder; writes graph.json, graph.png, graph.md, manifest.
+
+    The folder is written whole or not at all (:func:`hsitool.atomic.atomic_dir`).
+    """
+    from hsitool.atomic import atomic_dir
+    from hsitool.causal.plot import draw_graph
+    from hsitool.causal.report import graph_markdown
+    from hsitool.manifest import write_manifest
+
+    features_dir = Path(features_dir)
+    graph = discover(features_dir, **options)
+    with atomic_dir(out_dir) as tmp:
+        graph.write(tmp / "graph.json")
+        draw_graph(graph, tmp / "graph.png")
+        (tmp / "graph.md").write_text(graph_markdown(graph))
+        write_manifest(
+            tmp,
+            stage="discover",
+            params=graph.params,
+            inputs=[features_dir],
+            extra={"outputs": ["graph.json", "graph.png", "graph.md"]},
+        )
+    log.info("graph: %d links -> %s", len(graph.links), Path(out_dir) / "graph.json")
+    return graph

@@ -1,0 +1,205 @@
+"""Human-readable summaries (graph.md, metrics.md) and writing a prediction folder."""
+
+from __future__ import annotations
+
+import json
+import re
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from hsitool.causal.graph import CausalGraph
+
+if TYPE_CHECKING:
+    from hsitool.causal.predict import PredictionResult
+
+__all__ = ["graph_markdown", "metrics_markdown", "trace_name", "write_prediction"]
+
+_UNSAFE = re.compile(r"[^A-Za-z0-9._-]")
+
+
+def _fmt(value: float | None, digits: int = 4) -> str:
+    if value is None or not np.isfinite(value):
+        return "n/a"
+    return f"{value:.{digits}g}" if abs(value) < 1e-3 else f"{value:.{digits}f}"
+
+
+def _conf(value: float | None) -> str:
+    return "-" if value is None else f"{value:.2f}"
+
+
+def graph_markdown(graph: CausalGraph) -> str:
+    """A short summary of a discovered graph."""
+    p = graph.params
+    data = p.get("data", {})
+    lines = [
+        "# Causal graph",
+        "",
+        f"PCMCI with `{graph.test}`, lags {graph.tau_min}..{graph.tau_max}, alpha {graph.alpha}, "
+        f"pc_alpha {p.get('pc_alpha')}; variables: {', '.join(graph.variables)}.",
+        f"Data: {data.get('n_samples', '?')} samples in {data.get('n_series', '?')} series "
+        f"from {data.get('n_agents', '?')} agent(s)"
+        + (f"; dropped {data['dropped']}" if data.get("dropped") else "")
+        + (
+            f"; agents left out: {', '.join(data['skipped_agents'])}"
+            if data.get("skipped_agents")
+            else ""
+        )
+        + ".",
+        "",
+        "![graph](graph.png)",
+        "",
+        "## Cross links (source(t-lag) -> target(t))",
+        "",
+    ]
+    if graph.links:
+        lines += [
+            "| source | target | lag | strength | p-value | confidence |",
+            "|---|---|---|---|---|---|",
+        ]
+        lines += [
+            f"| {x.source} | {x.target} | {x.lag} | {x.strength:.3f} | {_fmt(x.p_value)} | "
+            f"{_conf(x.confidence)} |"
+            for x in graph.links
+        ]
+    else:
+        lines.append("No significant cross links.")
+    lines += ["", "## Auto-links", ""]
+    if graph.autodependency:
+        lines += ["| variable | lag | strength | p-value | confidence |", "|---|---|---|---|---|"]
+        lines += [
+            f"| {k} | {a.lag} | {a.strength:.3f} | {_fmt(a.p_value)} | {_conf(a.confidence)} |"
+            for k, a in graph.autodependency.items()
+        ]
+    else:
+        lines.append("No significant auto-links.")
+    if p.get("forbid") or p.get("require"):
+        lines += [
+            "",
+            f"Forbidden: {p.get('forbid') or '-'}; required (always reported): "
+            f"{p.get('require') or '-'}.",
+        ]
+    if p.get("bootstrap"):
+        lines += [
+            "",
+            f"Confidence: share of {p['bootstrap']} block-bootstrap resamples "
+            f"(block {p.get('block_length')}, seed {p.get('seed')}) with the link significant.",
+        ]
+    return "\n".join(lines) + "\n"
+
+
+def metrics_markdown(result: PredictionResult) -> str:
+    """The NMAE table in the form of the paper's Table 1, plus MAE / RMSE and the split."""
+    names = list(result.variables)
+    head = "| | " + " | ".join(names) + " | mean |"
+    rule = "|---" * (len(names) + 2) + "|"
+
+    def row(label: str, key: str) -> str:
+        cells = [_fmt(getattr(result.variables[v], key)["nmae"]) for v in names]
+        return f"| {label} | " + " | ".join(cells) + f" | {_fmt(result.mean[key])} |"
+
+    s = result.split
+    lines = [
+        "# Prediction: causal vs non-causal GPR",
+        "",
+        f"NMAE = mean|y - yhat| / mean(y) on the test part, {s['horizon']}-step-ahead "
+        f"(GP `{result.params['gp']}`, lags 1..{s['lags']}).",
+        "",
+        head,
+        rule,
+        row("Non-causal", "non_causal"),
+        row("Causal", "causal"),
+        "",
+        "| variable | parents | causal MAE | non-causal MAE | causal RMSE | non-causal RMSE |",
+        "|---|---|---|---|---|---|",
+    ]
+    for v in names:
+        r = result.variables[v]
+        parents = ", ".join(f"{n}(t-{lag})" for n, lag in r.parents) or "none (training mean)"
+        if r.same_model:
+            parents += " (all: same model)"
+        lines.append(
+            f"| {v} | {parents} | {_fmt(r.causal['mae'])} | {_fmt(r.non_causal['mae'])} | "
+            f"{_fmt(r.causal['rmse'])} | {_fmt(r.non_causal['rmse'])} |"
+        )
+    lines += [
+        "",
+        f"Split: {s['scheme']} (train_fraction {s['train_fraction']}); {s['n_series']} series of "
+        f"{s['n_agents']} agent(s); {s['n_train']} training rows ({s['n_train_used']} used), "
+        f"{s['n_test']} test rows.",
+        "",
+        "![NMAE](nmae.png)",
+        "",
+    ]
+    lines += [f"![{v}]({trace_name(v)})" for v in names]
+    if result.notes:
+        lines += ["", "## Notes", ""] + [f"- {n}" for n in result.notes]
+    return "\n".join(lines) + "\n"
+
+
+def trace_name(variable: str) -> str:
+    """File name of a variable's trace plot."""
+    return f"trace_{_UNSAFE.sub('_', variable)}.png"
+
+
+def write_prediction(
+    result: PredictionResult, out_dir: str | Path, *, inputs: Sequence[Path] = ()
+) -> None:
+    """Write a prediction folder atomically (see :func:`hsitool.causal.predict.run_predict`)."""
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    from hsitool.atomic import atomic_dir
+    from hsitool.causal.plot import draw_nmae, draw_trace
+    from hsitool.manifest import write_manifest
+
+    names = list(result.variables)
+    with atomic_dir(out_dir) as tmp:
+        doc = result.to_dict()
+        (tmp / "metrics.json").write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n")
+        (tmp / "metrics.md").write_text(metrics_markdown(result))
+        pq.write_table(result.traces, tmp / "traces.parquet", compression="zstd")
+        draw_nmae(
+            {v: (r.causal["nmae"], r.non_causal["nmae"]) for v, r in result.variables.items()},
+            (result.mean["causal"], result.mean["non_causal"]),
+            tmp / "nmae.png",
+        )
+        traces = result.traces
+        counts = pc.value_counts(
+            pc.binary_join_element_wise(
+                traces.column("agent_id"), pc.cast(traces.column("segment"), "string"), "\x1f"
+            )
+        )
+        best = max(counts.to_pylist(), key=lambda d: (d["counts"], d["values"]))["values"]
+        agent, seg = best.split("\x1f")
+        for v in names:
+            mask = pc.and_(
+                pc.and_(
+                    pc.equal(traces.column("variable"), v),
+                    pc.equal(traces.column("agent_id"), agent),
+                ),
+                pc.equal(traces.column("segment"), int(seg)),
+            )
+            part = traces.filter(mask).slice(0, 2000)
+            draw_trace(
+                part.column("t").to_numpy(),
+                part.column("actual").to_numpy(),
+                part.column("causal").to_numpy(),
+                part.column("non_causal").to_numpy(),
+                tmp / trace_name(v),
+                variable=v,
+                subtitle=f"(agent {agent}, segment {seg}, test part)",
+            )
+        write_manifest(
+            tmp,
+            stage="predict",
+            params=result.params,
+            inputs=list(inputs),
+            extra={
+                "outputs": ["metrics.json", "metrics.md", "traces.parquet", "nmae.png"]
+                + [trace_name(v) for v in names],
+                "mean_nmae": doc["mean"],
+            },
+        )
