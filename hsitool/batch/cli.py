@@ -1,9 +1,109 @@
-"""CLI commands of the batch stage (filled in by its issue)."""
+"""CLI commands of the batch stage: ``hsitool batch``."""
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+from typing import Annotated, Any
+
 import typer
+
+from hsitool.errors import BatchError
+
+__all__ = ["parse_options", "register"]
+
+_DEFAULT_STAGES = "ingest,features,discover,predict,viz"
+
+
+def parse_options(items: list[str]) -> dict[str, dict[str, Any]]:
+    """``STAGE.KEY=VALUE`` strings as stage options; VALUE is JSON when it parses, else text.
+
+    >>> parse_options(["features.scenario=moving-obstacles", "discover.alpha=0.01"])
+    {'features': {'scenario': 'moving-obstacles'}, 'discover': {'alpha': 0.01}}
+    """
+    options: dict[str, dict[str, Any]] = {}
+    for item in items:
+        head, sep, raw = item.partition("=")
+        stage, dot, key = head.partition(".")
+        if not sep or not dot or not stage or not key:
+            raise BatchError(f"--option {item!r}: expected STAGE.KEY=VALUE")
+        try:
+            value: Any = json.loads(raw)
+        except json.JSONDecodeError:
+            value = raw
+        options.setdefault(stage.strip(), {})[key.strip().replace("-", "_")] = value
+    return options
 
 
 def register(app: typer.Typer) -> None:
     """Add this stage's commands to the main app."""
+
+    @app.command("batch")
+    def batch(
+        inputs: Annotated[list[Path], typer.Argument(help="Input logs (one task each).")],
+        fmt: Annotated[
+            str,
+            typer.Option("--format", "-f", help="Input format: thor, thor-magni, atc, csv, mcap."),
+        ],
+        out: Annotated[Path, typer.Option("--out", "-o", help="Output folder, one folder a log.")],
+        stages: Annotated[
+            str, typer.Option("--stages", help="Comma-separated stages, in pipeline order.")
+        ] = _DEFAULT_STAGES,
+        workers: Annotated[
+            int | None,
+            typer.Option("--workers", "-w", help="Local worker processes (default: one a core)."),
+        ] = None,
+        scheduler: Annotated[
+            str | None,
+            typer.Option("--scheduler", help="A running Dask scheduler, e.g. tcp://host:8786."),
+        ] = None,
+        retries: Annotated[int, typer.Option("--retries", help="Retries of a failing log.")] = 1,
+        resume: Annotated[
+            bool,
+            typer.Option("--resume/--no-resume", help="Skip logs done with the same input."),
+        ] = True,
+        option: Annotated[
+            list[str] | None,
+            typer.Option("--option", "-O", help="Stage option STAGE.KEY=VALUE (repeatable)."),
+        ] = None,
+        pool: Annotated[
+            bool, typer.Option("--pool/--no-pool", help="Pool all logs' features in OUT/_pooled.")
+        ] = True,
+    ) -> None:
+        """Run the stages over many logs as tasks on a Dask cluster (local by default).
+
+        Outputs: OUT/<log>/ for each log, OUT/summary.json and OUT/summary.md.
+
+        Re-running skips logs done with the same input and parameters; exit code 1 if one failed.
+
+        Example: hsitool batch runs/*.tsv --format thor -o out/ --workers 2 -O discover.test=parcorr
+        """
+        from hsitool.batch import run
+
+        names = [s.strip() for s in stages.split(",") if s.strip()]
+        summary = run(
+            inputs,
+            out,
+            fmt=fmt,
+            stages=names,
+            workers=workers,
+            scheduler=scheduler,
+            retries=retries,
+            resume=resume,
+            stage_options=parse_options(option or []),
+            pool=pool,
+        )
+        counts = ", ".join(
+            f"{summary.count(s)} {s}"
+            for s in ("ok", "skipped", "failed", "cancelled")
+            if summary.count(s)
+        )
+        typer.echo(f"{len(summary.logs)} logs: {counts} in {summary.seconds:.1f} s")
+        for result in summary.logs:
+            if result.status == "failed":
+                typer.echo(f"  failed {result.name}: {result.error}")
+        if summary.pooled:
+            typer.echo(f"pooled features: {summary.pooled}")
+        typer.echo(f"summary: {Path(summary.out_dir) / 'summary.md'}")
+        if not summary.ok:
+            raise typer.Exit(1)

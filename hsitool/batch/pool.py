@@ -1,0 +1,123 @@
+"""Pool the features of every log of a batch into one features folder for cross-log discovery.
+
+``OUT_DIR/_pooled`` is an ordinary FEATURES_DIR (``load_features`` and ``hsitool discover`` read
+it): ``features/dataset=<log>/agent=<key>/part-<n>.parquet`` plus ``manifest.json``. Agent ids
+become ``<log>/<agent_id>``, so agents of different logs (THÖR's ``Helmet_2`` is in every run) stay
+separate datasets for tigramite rather than being merged into one series. The pooled folder is
+rebuilt only when some log's features changed (their manifests are fingerprinted).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from hsitool.atomic import atomic_dir
+from hsitool.errors import BatchError
+from hsitool.manifest import file_sha256, read_manifest, write_manifest
+
+__all__ = ["POOLED_DIR", "POOLED_STAGE", "feature_logs", "pool_features"]
+
+log = logging.getLogger(__name__)
+
+POOLED_DIR = "_pooled"
+POOLED_STAGE = "features-pooled"
+
+
+def feature_logs(out_dir: Path) -> list[str]:
+    """Names of the log folders in ``out_dir`` that hold a features folder, sorted."""
+    if not out_dir.is_dir():
+        return []
+    return sorted(
+        d.name
+        for d in out_dir.iterdir()
+        if d.is_dir() and d.name[:1] not in "._" and (d / "features" / "features").is_dir()
+    )
+
+
+def _fingerprint(features_dir: Path) -> str:
+    manifest = features_dir / "manifest.json"
+    return file_sha256(manifest if manifest.is_file() else features_dir / "features")
+
+
+def _common_params(out_dir: Path, logs: Sequence[str]) -> dict[str, Any]:
+    docs = [
+        (name, (read_manifest(out_dir / name / "features") or {}).get("params", {}))
+        for name in logs
+    ]
+    scenarios = {name: p.get("scenario") for name, p in docs}
+    if len(set(scenarios.values())) > 1:
+        raise BatchError(f"cannot pool features of different scenarios: {scenarios}")
+    first = docs[0][1]
+    common = {k: v for k, v in first.items() if all(p.get(k) == v for _, p in docs)}
+    dropped = sorted(set(first) - set(common))
+    if dropped:
+        log.warning("pooled logs differ in feature parameters %s; not recorded as common", dropped)
+    return common
+
+
+def _pool_log(name: str, src: Path, dest: Path) -> tuple[int, int]:
+    import pyarrow as pa
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    from hsitool.features import agent_key
+
+    parts: dict[str, int] = {}
+    rows = 0
+    for file in sorted(src.rglob("*.parquet")):
+        table = pq.ParquetFile(file).read()
+        if "agent_id" not in table.schema.names:
+            raise BatchError(f"{file}: features file without an agent_id column")
+        idx = table.schema.get_field_index("agent_id")
+        typ = table.schema.field("agent_id").type
+        ids = table.column(idx).cast(pa.string())
+        new = pc.binary_join_element_wise(pa.scalar(name), ids, "/")
+        table = table.set_column(idx, table.schema.field(idx), new.cast(typ))
+        for agent in sorted(pc.unique(new).to_pylist()):
+            sub = table.filter(pc.equal(table.column(idx).cast(pa.string()), agent))
+            folder = dest / f"dataset={name}" / f"agent={agent_key(agent)}"
+            folder.mkdir(parents=True, exist_ok=True)
+            k = parts.get(agent, 0)
+            parts[agent] = k + 1
+            pq.write_table(sub, folder / f"part-{k}.parquet")
+            rows += sub.num_rows
+    return len(parts), rows
+
+
+def pool_features(out_dir: str | Path, logs: Sequence[str] | None = None) -> Path:
+    """Build (or reuse) ``out_dir/_pooled``, a features folder holding every log's agents.
+
+    ``logs`` limits pooling to these log folder names (default: every folder with features).
+    Returns the pooled folder, ready for ``hsitool discover OUT_DIR/_pooled``.
+    """
+    out = Path(out_dir)
+    names = sorted(logs) if logs is not None else feature_logs(out)
+    missing = [n for n in names if not (out / n / "features" / "features").is_dir()]
+    if missing:
+        raise BatchError(f"{out}: no features for log(s) {missing}")
+    if not names:
+        raise BatchError(f"{out}: no per-log features folders to pool")
+    dest = out / POOLED_DIR
+    sources = {n: _fingerprint(out / n / "features") for n in names}
+    previous = read_manifest(dest)
+    if previous and previous.get("stage") == POOLED_STAGE and previous.get("sources") == sources:
+        log.info("pooled features up to date: %s", dest)
+        return dest
+    params = _common_params(out, names)
+    counts: dict[str, dict[str, int]] = {}
+    with atomic_dir(dest) as tmp:
+        (tmp / "features").mkdir()
+        for name in names:
+            agents, rows = _pool_log(name, out / name / "features" / "features", tmp / "features")
+            counts[name] = {"agents": agents, "rows": rows}
+        write_manifest(
+            tmp,
+            stage=POOLED_STAGE,
+            params=params,
+            extra={"sources": sources, "logs": counts, "agent_id_format": "<log>/<agent_id>"},
+        )
+    log.info("pooled features of %d logs into %s", len(names), dest)
+    return dest

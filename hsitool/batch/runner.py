@@ -1,0 +1,263 @@
+"""Run the stages over many logs on Dask distributed: a local cluster or an existing one.
+
+The client side of a batch: check inputs and parameters, name the output folders, start a
+``LocalCluster`` (processes, one thread each) or connect to ``scheduler`` (the same code path:
+``Client(address)``), submit one :func:`~hsitool.batch.task.process_log` task per log, resubmit
+logs whose stages raised (``retries`` times), show one progress bar, pool the features and write
+``summary.json`` / ``summary.md``. Worker deaths are retried by Dask itself: ``retries=`` on
+submit, and the scheduler's ``allowed-failures`` (set to ``retries`` on a cluster started here).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import time
+import uuid
+from collections.abc import Iterator, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from hsitool.errors import BatchError, HsiError
+from hsitool.progress import progress
+
+from .names import log_names
+from .pool import pool_features
+from .stages import STAGE_ORDER, Stage, normalise_options, resolve_stages
+from .summary import BatchSummary, LogResult, write_summary
+from .task import THREAD_ENV, LogTask, process_log
+
+__all__ = ["DEFAULT_STAGES", "open_client", "run"]
+
+log = logging.getLogger(__name__)
+
+DEFAULT_STAGES: tuple[str, ...] = STAGE_ORDER
+Client = Any  # distributed.Client (untyped library: kept as Any for mypy --strict)
+Future = Any  # distributed.Future
+
+
+def _distributed() -> Any:
+    import distributed
+
+    return distributed
+
+
+@contextlib.contextmanager
+def open_client(
+    *, workers: int | None, scheduler: str | None, n_tasks: int, retries: int = 1
+) -> Iterator[tuple[Client, int]]:
+    """A Dask client: to ``scheduler`` when given, else to a new local cluster of ``workers``
+    processes (default: one per core, at most one per task) with one thread each and BLAS /
+    OpenMP pinned to one thread. Yields the client and its worker count."""
+    import dask
+
+    dist = _distributed()
+    if scheduler is not None:
+        if workers:
+            log.warning("--workers is ignored with --scheduler: the cluster has its own workers")
+        try:
+            client = dist.Client(scheduler, timeout="30s")
+        except (OSError, TimeoutError) as err:
+            raise BatchError(f"cannot reach the Dask scheduler at {scheduler}: {err}") from err
+        try:
+            yield client, len(client.scheduler_info().get("workers", {}))
+        finally:
+            client.close()
+        return
+    n = workers if workers else max(1, min(os.cpu_count() or 1, n_tasks))
+    env = {**dask.config.get("distributed.nanny.pre-spawn-environ", {}), **THREAD_ENV}
+    config = {
+        "distributed.scheduler.allowed-failures": retries,
+        "distributed.nanny.pre-spawn-environ": env,
+    }
+    with dask.config.set(config):
+        cluster = dist.LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=":0",  # a free port: never clashes with another cluster
+            silence_logs=logging.ERROR,
+        )
+        try:
+            client = dist.Client(cluster)
+        except BaseException:
+            cluster.close()
+            raise
+    log.info("local Dask cluster: %d worker(s), dashboard %s", n, client.dashboard_link)
+    try:
+        yield client, n
+    finally:
+        client.close()
+        cluster.close()
+
+
+def _inputs(inputs: Sequence[str | Path]) -> list[Path]:
+    paths: list[Path] = []
+    seen: set[Path] = set()
+    for item in inputs:
+        path = Path(item).expanduser()
+        if not path.exists():
+            raise BatchError(f"{item}: no such input file")
+        resolved = path.resolve()
+        if resolved in seen:
+            log.warning("%s is given twice; processing it once", item)
+            continue
+        seen.add(resolved)
+        paths.append(resolved)
+    if not paths:
+        raise BatchError("no input logs given")
+    return paths
+
+
+def _failed(task: LogTask, message: str) -> dict[str, Any]:
+    return {"name": task.name, "input": task.source, "status": "failed", "error": message}
+
+
+def _outcome(future: Future, task: LogTask) -> tuple[dict[str, Any], bool]:
+    """The task's summary dict, and whether the client may resubmit it."""
+    killed_worker = _distributed().KilledWorker
+    try:
+        doc: dict[str, Any] = future.result()
+    except killed_worker as err:
+        msg = f"worker died while processing this log, {err.allowed_failures + 1} time(s)"
+        return _failed(task, msg), False
+    except Exception as err:  # raised outside the stages (Dask's retries= already applied)
+        return _failed(task, f"{type(err).__name__}: {err}"), False
+    finally:
+        future.release()
+    return doc, doc.get("status") == "failed"
+
+
+def _execute(
+    client: Client, tasks: Sequence[LogTask], retries: int, results: dict[str, LogResult]
+) -> None:
+    """Run every task, resubmitting failed ones; fill ``results`` as logs finish."""
+    attempts: dict[str, tuple[LogTask, int]] = {}
+
+    def submit(task: LogTask, attempt: int) -> Future:
+        key = f"hsitool-batch-{task.name}-{attempt}-{uuid.uuid4().hex[:8]}"
+        future = client.submit(process_log, task, key=key, pure=False, retries=retries)
+        attempts[future.key] = (task, attempt)
+        return future
+
+    queue = _distributed().as_completed([submit(t, 1) for t in tasks])
+    try:
+        with progress("logs", total=len(tasks)) as bar:
+            for future in queue:
+                task, attempt = attempts.pop(future.key)
+                doc, may_retry = _outcome(future, task)
+                if may_retry and attempt <= retries:
+                    log.warning(
+                        "%s: attempt %d failed in %s: %s; retrying",
+                        task.name,
+                        attempt,
+                        doc.get("failed_stage"),
+                        doc.get("error"),
+                    )
+                    queue.add(submit(task, attempt + 1))
+                    continue
+                result = LogResult.from_dict(doc, attempts=attempt)
+                if result.status == "failed":
+                    where = f" in {result.failed_stage}" if result.failed_stage else ""
+                    log.warning("%s failed%s: %s", task.name, where, result.error)
+                else:
+                    log.info("%s %s (%.1f s)", task.name, result.status, result.seconds)
+                results[task.name] = result
+                bar.advance(1)
+    except BaseException:
+        with contextlib.suppress(Exception):
+            client.cancel([f for f in queue.futures if not f.done()])
+        raise
+
+
+def _pool(client: Client, out: Path, results: Sequence[LogResult]) -> str | None:
+    names = [
+        r.name
+        for r in results
+        if r.status in ("ok", "skipped") and (out / r.name / "features" / "features").is_dir()
+    ]
+    if not names:
+        return None
+    try:
+        pooled: Path = client.submit(pool_features, out, names, pure=False).result()
+    except Exception as err:
+        text = str(err) if isinstance(err, HsiError) else f"{type(err).__name__}: {err}"
+        log.warning("features not pooled: %s", text)
+        return None
+    return str(pooled)
+
+
+def run(
+    inputs: Sequence[str | Path],
+    out_dir: str | Path,
+    *,
+    fmt: str,
+    stages: Sequence[str | Stage] = DEFAULT_STAGES,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    retries: int = 1,
+    resume: bool = True,
+    stage_options: Mapping[str, Mapping[str, Any]] | None = None,
+    pool: bool = True,
+) -> BatchSummary:
+    """Process every log in ``inputs`` through ``stages`` on a Dask cluster.
+
+    Outputs go to ``out_dir/<log>/`` (see :mod:`hsitool.batch.stages`), the summary to
+    ``out_dir/summary.json`` and ``summary.md``; with a features stage and ``pool``, the features
+    of all finished logs are pooled in ``out_dir/_pooled`` (:func:`pool_features`).
+    ``stage_options`` maps a stage name to keyword arguments of its library function, e.g.
+    ``{"features": {"scenario": "moving-obstacles"}, "discover": {"test": "parcorr"}}``.
+    A failing log is reported in the summary; it does not stop the others.
+    """
+    start = time.perf_counter()
+    if retries < 0:
+        raise BatchError("retries must be >= 0")
+    if workers is not None and workers < 1:
+        raise BatchError("workers must be >= 1")
+    options = normalise_options(stage_options)
+    chosen = resolve_stages(stages, fmt, options)
+    paths = _inputs(inputs)
+    out = Path(out_dir).expanduser().resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    tasks = []
+    for path, name in zip(paths, log_names(paths), strict=True):
+        final = out / name
+        if final.parent != out:  # names are single safe components; guard anyway
+            raise BatchError(f"{path}: output name {name!r} escapes {out}")
+        tasks.append(LogTask(name, str(path), str(final), fmt, chosen, options, resume))
+    results: dict[str, LogResult] = {}
+    pooled: str | None = None
+    n_workers: int | None = None
+    try:
+        with open_client(
+            workers=workers, scheduler=scheduler, n_tasks=len(tasks), retries=retries
+        ) as (client, n_workers):
+            _execute(client, tasks, retries, results)
+            if pool and any(s.name == "features" for s in chosen):
+                pooled = _pool(client, out, list(results.values()))
+    finally:
+        logs = [
+            results.get(t.name) or LogResult(t.name, t.source, "cancelled", attempts=0)
+            for t in tasks
+        ]
+        summary = BatchSummary(
+            out_dir=str(out),
+            fmt=fmt,
+            stages=[s.name for s in chosen],
+            logs=logs,
+            seconds=round(time.perf_counter() - start, 3),
+            workers=n_workers,
+            scheduler=scheduler,
+            pooled=pooled,
+            params={"options": options, "retries": retries, "resume": resume},
+        )
+        write_summary(out, summary)
+    log.info(
+        "batch: %d ok, %d skipped, %d failed in %.1f s",
+        summary.count("ok"),
+        summary.count("skipped"),
+        summary.count("failed"),
+        summary.seconds,
+    )
+    return summary

@@ -1,0 +1,299 @@
+"""The adapter between batch jobs and the stage APIs: names, callables, output paths.
+
+Each stage is a :class:`Stage`: a picklable function ``func(ctx, options) -> StageOutcome`` run
+inside a worker, the stages it needs before it, and the library function its options go to (used
+to check option names before any work starts). Every path a stage reads or writes comes from
+:class:`StageContext`, so the layout of a log's folder is defined here and only here::
+
+    OUT_DIR/<log>/log.mcap          ingest (absent with --format mcap: the input is the log)
+    OUT_DIR/<log>/features/         features (FEATURES_DIR, readable by load_features)
+    OUT_DIR/<log>/discover/         discover (graph.json, graph.png, graph.md)
+    OUT_DIR/<log>/predict/          predict (metrics.json, traces.parquet, plots)
+    OUT_DIR/<log>/recording.rrd     viz
+    OUT_DIR/<log>/manifest.json     the batch manifest (input hash, stages, parameters)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import inspect
+import json
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from hsitool.errors import BatchError
+
+__all__ = [
+    "FORMATS",
+    "STAGES",
+    "STAGE_ORDER",
+    "Stage",
+    "StageContext",
+    "StageOutcome",
+    "normalise_options",
+    "resolve_stages",
+]
+
+FORMATS = ("thor", "thor-magni", "atc", "csv", "mcap")
+STAGE_ORDER = ("ingest", "features", "discover", "predict", "viz")
+
+
+@dataclass(frozen=True)
+class StageContext:
+    """Where one log's stages read and write (``work`` is the log's temporary folder)."""
+
+    source: Path
+    fmt: str
+    work: Path
+
+    @property
+    def log(self) -> Path:
+        """The common-schema MCAP log: the input itself with ``--format mcap``."""
+        return self.source if self.fmt == "mcap" else self.work / "log.mcap"
+
+    @property
+    def features_dir(self) -> Path:
+        return self.work / "features"
+
+    @property
+    def graph_dir(self) -> Path:
+        return self.work / "discover"
+
+    @property
+    def predict_dir(self) -> Path:
+        return self.work / "predict"
+
+    @property
+    def recording(self) -> Path:
+        return self.work / "recording.rrd"
+
+
+@dataclass
+class StageOutcome:
+    """What a stage produced: artefacts relative to the log folder, rows, small facts."""
+
+    artefacts: list[str]
+    rows: int | None = None
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+StageFunc = Callable[[StageContext, dict[str, Any]], StageOutcome]
+
+
+@dataclass(frozen=True)
+class Stage:
+    """A batch stage; ``requires`` names stages that must run before it in the same batch
+    (``ingest`` is implied with ``--format mcap``); ``target`` is ``"module:function"``."""
+
+    name: str
+    func: StageFunc
+    requires: tuple[str, ...] = ()
+    target: str | None = None
+    reserved: tuple[str, ...] = ()
+
+
+def _small(obj: Any) -> dict[str, Any]:
+    """Scalar fields of a stage's summary object (dataclass or mapping), JSON-safe."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        items = {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
+    elif isinstance(obj, Mapping):
+        items = dict(obj)
+    else:
+        return {}
+    out: dict[str, Any] = {}
+    for key, value in items.items():
+        if isinstance(value, bool | int | float | str) or value is None:
+            out[key] = value
+        elif isinstance(value, Mapping) and all(
+            isinstance(v, bool | int | float | str) for v in value.values()
+        ):
+            out[key] = {str(k): v for k, v in value.items()}
+    return out
+
+
+def _api(target: str) -> Any:
+    """The stage library function ``"module:function"`` (imported on first use, in the worker)."""
+    module, _, attr = target.partition(":")
+    try:
+        return getattr(importlib.import_module(module), attr)
+    except (ImportError, AttributeError) as err:
+        raise BatchError(f"{target} is not available in this installation") from err
+
+
+def _listing(ctx: StageContext, path: Path) -> list[str]:
+    rel = path.relative_to(ctx.work).as_posix()
+    return [rel + "/" if path.is_dir() else rel] if path.exists() else []
+
+
+def _ingest(ctx: StageContext, options: dict[str, Any]) -> StageOutcome:
+    if ctx.fmt == "mcap":
+        # InputError on a corrupt or foreign file
+        meta: dict[str, str] = _api("hsitool.ingest:read_metadata")(ctx.source)
+        rows = int(meta["rows_written"]) if meta.get("rows_written", "").isdigit() else None
+        return StageOutcome([], rows, {"dataset": meta.get("dataset", "")})
+    summary = _api("hsitool.ingest:convert")(ctx.source, ctx.log, fmt=ctx.fmt, **options)
+    info = _small(summary)
+    info.pop("path", None)
+    return StageOutcome(_listing(ctx, ctx.log), int(summary.rows_written), info)
+
+
+def _features(ctx: StageContext, options: dict[str, Any]) -> StageOutcome:
+    summary = _api("hsitool.features:compute_features")(ctx.log, ctx.features_dir, **options)
+    info = _small(summary)
+    rows = info.get("rows_written", info.get("rows"))
+    return StageOutcome(
+        _listing(ctx, ctx.features_dir), rows if isinstance(rows, int) else None, info
+    )
+
+
+def _discover(ctx: StageContext, options: dict[str, Any]) -> StageOutcome:
+    _api("hsitool.causal:run_discover")(ctx.features_dir, ctx.graph_dir, **options)
+    graph = json.loads((ctx.graph_dir / "graph.json").read_text())
+    links = [f"{a['source']}->{a['target']}" for a in graph.get("links", [])]
+    return StageOutcome(_listing(ctx, ctx.graph_dir), None, {"links": ", ".join(links)})
+
+
+def _predict(ctx: StageContext, options: dict[str, Any]) -> StageOutcome:
+    _api("hsitool.causal:run_predict")(
+        ctx.features_dir, ctx.graph_dir / "graph.json", ctx.predict_dir, **options
+    )
+    metrics = json.loads((ctx.predict_dir / "metrics.json").read_text())
+    mean = metrics.get("mean", {})
+    info = {f"nmae_{k}": v for k, v in mean.items() if isinstance(v, int | float)}
+    return StageOutcome(_listing(ctx, ctx.predict_dir), None, info)
+
+
+def _viz(ctx: StageContext, options: dict[str, Any]) -> StageOutcome:
+    graph = ctx.graph_dir / "graph.json"
+    _api("hsitool.viz:write_recording")(
+        ctx.log,
+        ctx.recording,
+        features=ctx.features_dir if ctx.features_dir.is_dir() else None,
+        graph=graph if graph.is_file() else None,
+        predictions=ctx.predict_dir if ctx.predict_dir.is_dir() else None,
+        **options,
+    )
+    return StageOutcome(_listing(ctx, ctx.recording))
+
+
+STAGES: dict[str, Stage] = {
+    "ingest": Stage("ingest", _ingest, (), "hsitool.ingest:convert", ("src", "out", "fmt")),
+    "features": Stage(
+        "features", _features, ("ingest",), "hsitool.features:compute_features", ("log", "out_dir")
+    ),
+    "discover": Stage(
+        "discover",
+        _discover,
+        ("features",),
+        "hsitool.causal:run_discover",
+        ("features_dir", "out_dir"),
+    ),
+    "predict": Stage(
+        "predict",
+        _predict,
+        ("features", "discover"),
+        "hsitool.causal:run_predict",
+        ("features_dir", "graph_json", "out_dir"),
+    ),
+    "viz": Stage(
+        "viz",
+        _viz,
+        ("ingest",),
+        "hsitool.viz:write_recording",
+        ("log", "out_rrd", "features", "graph", "predictions"),
+    ),
+}
+
+
+def _target(stage: Stage) -> Callable[..., Any] | None:
+    if stage.target is None:
+        return None
+    try:
+        func: Callable[..., Any] = _api(stage.target)
+    except BatchError as err:
+        raise BatchError(f"stage '{stage.name}': {err}") from err
+    return func
+
+
+def _check_options(stage: Stage, options: Mapping[str, Any]) -> None:
+    bad = sorted(set(options) & set(stage.reserved))
+    if bad:
+        raise BatchError(f"stage '{stage.name}': option(s) {bad} are set by batch itself")
+    func = _target(stage)
+    if func is None or not options:
+        return
+    params = inspect.signature(func).parameters
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        return
+    unknown = sorted(set(options) - set(params))
+    if unknown:
+        raise BatchError(
+            f"stage '{stage.name}': unknown option(s) {unknown}; "
+            f"{stage.target} takes {sorted(k for k in params if k not in stage.reserved)}"
+        )
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, Path):
+        return str(value)
+    if hasattr(value, "item") and callable(value.item):
+        return value.item()
+    if isinstance(value, set | frozenset):
+        return sorted(value)
+    raise TypeError(f"option value {value!r} is not JSON-serialisable")
+
+
+def normalise_options(options: Mapping[str, Mapping[str, Any]] | None) -> dict[str, Any]:
+    """Stage options as plain JSON values (Paths become strings, tuples lists), so that the
+    parameters compared on resume are exactly the ones stored in the manifest."""
+    try:
+        result: dict[str, Any] = json.loads(
+            json.dumps(dict(options or {}), default=_json_default, sort_keys=True)
+        )
+    except TypeError as err:
+        raise BatchError(f"stage options: {err}") from err
+    return result
+
+
+def resolve_stages(
+    stages: Sequence[str | Stage], fmt: str, options: Mapping[str, Mapping[str, Any]]
+) -> tuple[Stage, ...]:
+    """Check stage names, order, requirements and option names; return the stages to run.
+
+    Built-in stages given by name run in the canonical order ingest -> ... -> viz.
+    """
+    if fmt not in FORMATS:
+        raise BatchError(f"unknown format '{fmt}'; choose one of {', '.join(FORMATS)}")
+    chosen: list[Stage] = []
+    for item in stages:
+        if isinstance(item, Stage):
+            chosen.append(item)
+        elif item in STAGES:
+            chosen.append(STAGES[item])
+        else:
+            raise BatchError(f"unknown stage '{item}'; choose from {', '.join(STAGE_ORDER)}")
+    if not chosen:
+        raise BatchError("no stages chosen")
+    if all(isinstance(item, str) for item in stages):
+        chosen.sort(key=lambda s: STAGE_ORDER.index(s.name))
+    names = [s.name for s in chosen]
+    if len(set(names)) != len(names):
+        raise BatchError(f"stage listed twice in {names}")
+    unknown = sorted(set(options) - set(names))
+    if unknown:
+        raise BatchError(f"options given for stage(s) {unknown} that are not run")
+    if fmt == "mcap" and options.get("ingest"):
+        raise BatchError("ingest takes no options with --format mcap (the input is the log)")
+    for i, stage in enumerate(chosen):
+        for need in stage.requires:
+            if need == "ingest" and fmt == "mcap":
+                continue
+            if need not in names[:i]:
+                hint = " (or give MCAP logs with --format mcap)" if need == "ingest" else ""
+                raise BatchError(f"stage '{stage.name}' needs '{need}' before it{hint}")
+        if not (stage is STAGES["ingest"] and fmt == "mcap"):
+            _check_options(stage, options.get(stage.name, {}))
+    return tuple(chosen)

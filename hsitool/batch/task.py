@@ -1,0 +1,196 @@
+"""One log's work, as run inside a Dask worker: a pure function of (input path, parameters).
+
+:func:`process_log` hashes the input, skips the log when its folder's manifest already records
+the same input hash, stages and parameters, and otherwise runs the stages in a temporary folder
+beside the final one (:func:`hsitool.atomic.atomic_dir`), renamed into place only when every
+stage and the manifest are written. It returns a small JSON-able dict and never raises for a
+failing log (the error goes into the dict), so the client decides about retries.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import re
+import shutil
+import socket
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from hsitool.atomic import atomic_dir
+from hsitool.errors import HsiError
+from hsitool.manifest import file_sha256, read_manifest, write_manifest
+
+from .stages import Stage, StageContext
+
+__all__ = ["MANIFEST_STAGE", "THREAD_ENV", "LogTask", "is_done", "pinned_threads", "process_log"]
+
+log = logging.getLogger(__name__)
+
+MANIFEST_STAGE = "batch"
+THREAD_ENV = {
+    "OMP_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
+    "OPENBLAS_NUM_THREADS": "1",
+    "VECLIB_MAXIMUM_THREADS": "1",
+    "NUMEXPR_NUM_THREADS": "1",
+    "NUMBA_NUM_THREADS": "1",
+}
+
+
+@dataclass(frozen=True)
+class LogTask:
+    """Everything a worker needs to process one log (paths are absolute)."""
+
+    name: str
+    source: str
+    final_dir: str
+    fmt: str
+    stages: tuple[Stage, ...]
+    options: dict[str, Any]
+    resume: bool = True
+
+    @property
+    def params(self) -> dict[str, Any]:
+        """The parameters a finished log is compared on (besides the input hash)."""
+        return {
+            "fmt": self.fmt,
+            "stages": [s.name for s in self.stages],
+            "options": {s.name: self.options.get(s.name, {}) for s in self.stages},
+        }
+
+
+@contextlib.contextmanager
+def pinned_threads() -> Iterator[None]:
+    """One BLAS/OpenMP thread inside a task: the cluster's parallelism is one task per core.
+
+    Environment variables only reach libraries loaded later (and subprocesses); threadpoolctl
+    limits the pools already loaded (NumPy's OpenBLAS, scikit-learn's OpenMP).
+    """
+    for key, value in THREAD_ENV.items():
+        os.environ.setdefault(key, value)
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - comes with scikit-learn
+        yield
+        return
+    with threadpool_limits(limits=1):
+        yield
+
+
+def _stale_pattern(name: str) -> re.Pattern[str]:
+    # atomic_dir's temporary folders: ".<name>.<8 random chars>.tmp" and ".<name>.old"
+    return re.compile(rf"^\.{re.escape(name)}\.([a-z0-9_]{{8}}\.tmp|old)$")
+
+
+def _clean_stale(final: Path) -> None:
+    """Remove temporary folders a killed earlier attempt left beside ``final``."""
+    if not final.parent.is_dir():
+        return
+    pattern = _stale_pattern(final.name)
+    for entry in final.parent.iterdir():
+        if entry.is_dir() and pattern.match(entry.name):
+            log.info("removing stale temporary folder %s", entry)
+            shutil.rmtree(entry, ignore_errors=True)
+
+
+def is_done(final: Path, digest: str, params: dict[str, Any]) -> dict[str, Any] | None:
+    """The manifest of a finished log with this input hash and these parameters, else None."""
+    manifest = read_manifest(final) if final.is_dir() else None
+    if manifest is None or manifest.get("stage") != MANIFEST_STAGE:
+        return None
+    inputs = manifest.get("inputs") or [{}]
+    if manifest.get("params") != params or inputs[0].get("sha256") != digest:
+        return None
+    for rel in manifest.get("artefacts", []):
+        if not (final / rel).exists():
+            return None
+    return manifest
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def _worker_id() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def _error_text(err: BaseException) -> str:
+    return str(err) if isinstance(err, HsiError) else f"{type(err).__name__}: {err}"
+
+
+def process_log(task: LogTask) -> dict[str, Any]:
+    """Run ``task``'s stages on its log; return its summary (status ok, skipped or failed)."""
+    start = time.perf_counter()
+    final = Path(task.final_dir)
+    params = task.params
+    result: dict[str, Any] = {
+        "name": task.name,
+        "input": task.source,
+        "status": "failed",
+        "rows": None,
+        "seconds": 0.0,
+        "artefacts": [],
+        "stages": {},
+        "error": None,
+        "failed_stage": None,
+        "worker": _worker_id(),
+    }
+    current = "hash"
+    try:
+        digest = file_sha256(task.source)
+        done = is_done(final, digest, params) if task.resume else None
+        if done is not None:
+            result.update(
+                status="skipped",
+                rows=done.get("rows"),
+                artefacts=list(done.get("artefacts", [])),
+                stages=done.get("stage_info", {}),
+            )
+            return result
+        _clean_stale(final)
+        rows: int | None = None
+        artefacts: list[str] = []
+        info: dict[str, Any] = {}
+        with pinned_threads(), atomic_dir(final) as work:
+            work.chmod(0o777 & ~_umask())  # mkdtemp makes it private; the result is not
+            ctx = StageContext(Path(task.source), task.fmt, work)
+            for stage in task.stages:
+                current = stage.name
+                t0 = time.perf_counter()
+                outcome = stage.func(ctx, dict(task.options.get(stage.name, {})))
+                artefacts.extend(outcome.artefacts)
+                if rows is None and outcome.rows is not None:
+                    rows = outcome.rows
+                info[stage.name] = {
+                    **outcome.info,
+                    "seconds": round(time.perf_counter() - t0, 3),
+                }
+                log.debug("%s: stage %s done", task.name, stage.name)
+            current = "manifest"
+            write_manifest(
+                work,
+                stage=MANIFEST_STAGE,
+                params=params,
+                extra={
+                    "inputs": [{"path": task.source, "sha256": digest}],
+                    "log": task.name,
+                    "rows": rows,
+                    "artefacts": artefacts,
+                    "stage_info": info,
+                },
+            )
+        result.update(status="ok", rows=rows, artefacts=artefacts, stages=info)
+    except Exception as err:  # a failing log is reported, never raised: see module docstring
+        result.update(error=_error_text(err), failed_stage=current)
+        log.debug("%s failed in %s", task.name, current, exc_info=True)
+    finally:
+        result["seconds"] = round(time.perf_counter() - start, 3)
+    return result
