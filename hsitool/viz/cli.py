@@ -1,9 +1,141 @@
-"""CLI commands of the viz stage (filled in by its issue)."""
+"""CLI: ``hsitool viz`` writes (or streams, or serves) a Rerun recording."""
 
 from __future__ import annotations
 
+import logging
+import re
+import time
+from pathlib import Path
+from typing import Annotated
+
 import typer
+
+from hsitool.errors import VizError
+
+__all__ = ["connect_url", "register"]
+
+log = logging.getLogger(__name__)
+
+
+def connect_url(addr: str) -> str:
+    """A viewer address as rerun's gRPC URL: ``9876``, ``host:9876`` or a full URL."""
+    addr = addr.strip()
+    if re.fullmatch(r"\d+", addr):
+        return f"rerun+http://127.0.0.1:{addr}/proxy"
+    if "://" in addr:
+        if not addr.startswith(("rerun://", "rerun+http://", "rerun+https://")):
+            raise VizError(f"--connect {addr}: the URL must start with rerun+http:// or rerun://")
+        return addr
+    if re.fullmatch(r"[\w.\-]+:\d+", addr):
+        return f"rerun+http://{addr}/proxy"
+    raise VizError(f"--connect {addr}: expected PORT, HOST:PORT or a rerun+http:// URL")
+
+
+def _agents(value: str | None) -> list[str] | None:
+    if not value:
+        return None
+    ids = [a.strip() for a in value.split(",") if a.strip()]
+    return ids or None
+
+
+def viz(
+    log_path: Annotated[Path, typer.Argument(metavar="LOG.mcap", help="A common-schema MCAP log.")],
+    features: Annotated[
+        Path | None, typer.Option("--features", help="FEATURES_DIR of this log.")
+    ] = None,
+    graph: Annotated[
+        Path | None, typer.Option("--graph", help="graph.json (or its folder).")
+    ] = None,
+    predictions: Annotated[
+        Path | None,
+        typer.Option("--predictions", help="PRED_DIR (metrics.json, metrics.md, traces.parquet)."),
+    ] = None,
+    agents: Annotated[
+        str | None,
+        typer.Option(
+            "--agents", help="Comma-separated agent ids; the first is the selected agent."
+        ),
+    ] = None,
+    start: Annotated[float | None, typer.Option("--start", help="Start [s, log clock].")] = None,
+    end: Annotated[
+        float | None, typer.Option("--end", help="End [s, log clock], exclusive.")
+    ] = None,
+    save: Annotated[Path | None, typer.Option("--save", help="Write the recording here.")] = None,
+    connect: Annotated[
+        str | None,
+        typer.Option("--connect", help="Also stream to a running viewer: PORT, HOST:PORT or URL."),
+    ] = None,
+    serve: Annotated[
+        bool, typer.Option("--serve", help="Host the recording on a gRPC server until Ctrl-C.")
+    ] = False,
+    port: Annotated[int, typer.Option("--port", help="gRPC port of --serve.")] = 9876,
+    web: Annotated[
+        bool, typer.Option("--web", help="With --serve: host the web viewer too.")
+    ] = False,
+    screenshot: Annotated[
+        Path | None, typer.Option("--screenshot", help="With --save: a PNG from a headless viewer.")
+    ] = None,
+    at: Annotated[
+        float | None,
+        typer.Option("--at", help="Time of the screenshot [s, log clock]; default mid-recording."),
+    ] = None,
+) -> None:
+    """Build a Rerun recording of a log with its features, causal graph and predictions.
+
+    Open the result with `rerun out.rrd`. `--connect` streams to a viewer started with
+    `rerun` (default port 9876); `--serve` hosts it for viewers to connect to.
+
+    Example: hsitool viz log.mcap --features feats --graph graph/graph.json --save out.rrd
+    """
+    from hsitool.viz.recording import load_inputs, serve_recording, write_recording
+
+    if save is None and connect is None and not serve:
+        raise VizError("nothing to do: give --save OUT.rrd, --connect ADDR or --serve")
+    if screenshot is not None and save is None:
+        raise VizError("--screenshot needs --save OUT.rrd")
+    ids = _agents(agents)
+    url = connect_url(connect) if connect else None
+    common = dict(
+        features=features, graph=graph, predictions=predictions, agents=ids, start=start, end=end
+    )
+    if save is not None:
+        out = write_recording(log_path, save, connect=url, **common)  # type: ignore[arg-type]
+        typer.echo(f"wrote {out}")
+        if screenshot is not None:
+            from hsitool.viz.screenshot import screenshot as take
+
+            typer.echo(f"wrote {take(out, screenshot, at=at)}")
+    elif url is not None:
+        from hsitool.viz.blueprint import build_blueprint
+        from hsitool.viz.recording import new_stream, record
+
+        inputs = load_inputs(log_path, **common)  # type: ignore[arg-type]
+        rec = new_stream(inputs)
+        rec.connect_grpc(url, default_blueprint=build_blueprint(inputs.layout))
+        try:
+            record(rec, inputs)
+            rec.flush()
+        finally:
+            rec.disconnect()
+        typer.echo(f"streamed to {url}")
+    if serve:
+        inputs = load_inputs(log_path, **common)  # type: ignore[arg-type]
+        rec, uri = serve_recording(inputs, port=port)
+        typer.echo(f"serving on {uri}  (open it with: rerun {uri}); Ctrl-C to stop")
+        if web:
+            import rerun as rr
+
+            rr.serve_web_viewer(connect_to=uri, open_browser=False)
+            typer.echo("web viewer on http://localhost:9090")
+        try:
+            while True:
+                time.sleep(1.0)
+        except KeyboardInterrupt:
+            pass
+        finally:
+            rec.disconnect()
 
 
 def register(app: typer.Typer) -> None:
-    """Add this stage's commands to the main app."""
+    """Add the ``viz`` command."""
+    app.command("viz")(viz)

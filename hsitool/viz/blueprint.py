@@ -1,0 +1,104 @@
+"""The default blueprint of a recording, declared in code.
+
+Layout (views only for what the recording holds)::
+
+    +----------------------+------------------------------------------+
+    |                      |  series: one time-series view per        |
+    |  World (2D): agents, |  variable (theta_g, d_g, v, risk) for    |
+    |  tracks, goals, VO   |  the shown agents                        |
+    |  cones, obstacles    +-------------+-------------+--------------+
+    |                      | causal      | prediction  | links / NMAE |
+    |                      | graph       | per variable| (text tabs)  |
+    +----------------------+-------------+-------------+--------------+
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from hsitool.viz.style import TIME_TIMELINE, entity
+
+__all__ = ["Layout", "build_blueprint"]
+
+
+@dataclass
+class Layout:
+    """What the recording holds, as far as the views are concerned."""
+
+    world: bool = True
+    series_vars: list[str] = field(default_factory=list)
+    series_agents: list[str] = field(default_factory=list)
+    graph: bool = False
+    prediction_vars: list[str] = field(default_factory=list)
+    prediction_agent: str | None = None
+    nmae: bool = False
+
+
+def _series_views(rrb: Any, lay: Layout) -> list[Any]:
+    views = []
+    for var in lay.series_vars:
+        contents = [f"+ {entity('series', a, var)}/**" for a in lay.series_agents]
+        views.append(
+            rrb.TimeSeriesView(
+                origin="series",
+                contents=contents or [f"+ $origin/**/{var}"],
+                name=var,
+                plot_legend=rrb.PlotLegend(visible=len(lay.series_agents) > 1),
+            )
+        )
+    return views
+
+
+def _prediction_views(rrb: Any, lay: Layout) -> list[Any]:
+    views = []
+    for var in lay.prediction_vars:
+        origin = entity("prediction", var)
+        contents = (
+            [f"+ {entity('prediction', var, lay.prediction_agent)}/**"]
+            if lay.prediction_agent is not None
+            else ["+ $origin/**"]
+        )
+        title = f"prediction {var}"
+        if lay.prediction_agent is not None:
+            title += f" ({lay.prediction_agent})"
+        views.append(rrb.TimeSeriesView(origin=origin, contents=contents, name=title))
+    return views
+
+
+def build_blueprint(lay: Layout) -> Any:
+    """A ``rerun.blueprint.Blueprint`` for a recording described by ``lay``."""
+    import rerun.blueprint as rrb
+
+    right: list[Any] = []
+    series = _series_views(rrb, lay)
+    if series:
+        right.append(
+            rrb.Grid(*series, grid_columns=2) if len(series) > 3 else rrb.Horizontal(*series)
+        )
+    bottom: list[Any] = []
+    if lay.graph:
+        bottom.append(rrb.GraphView(origin="causal/graph", name="Causal graph"))
+    preds = _prediction_views(rrb, lay)
+    if preds:
+        bottom.append(rrb.Tabs(*preds, name="Prediction") if len(preds) > 1 else preds[0])
+    texts = []
+    if lay.graph:
+        texts.append(rrb.TextDocumentView(origin="causal/links", name="Links"))
+    if lay.nmae:
+        texts.append(rrb.TextDocumentView(origin="prediction/nmae", name="NMAE"))
+    if texts:
+        bottom.append(rrb.Tabs(*texts, active_tab=len(texts) - 1) if len(texts) > 1 else texts[0])
+    if bottom:
+        right.append(rrb.Horizontal(*bottom))
+    world = rrb.Spatial2DView(origin="world", name="World")
+    if right:
+        column = rrb.Vertical(*right) if len(right) > 1 else right[0]
+        root: Any = rrb.Horizontal(world, column, column_shares=[2, 3])
+    else:
+        root = world
+    return rrb.Blueprint(
+        root,
+        rrb.TimePanel(timeline=TIME_TIMELINE, state="collapsed"),
+        collapse_panels=True,
+    )

@@ -1,0 +1,314 @@
+"""Build a Rerun recording from a log and, optionally, its features, graph and predictions.
+
+:func:`write_recording` is the stage entry point: it writes ``out.rrd`` under a temporary name,
+finishes the stream (footer written) and renames it. :func:`record` logs everything into any
+``rerun.RecordingStream`` (a file, a remote viewer, a hosted gRPC server). An explicit stream
+object is used throughout, never rerun's global recording, so this is safe inside libraries and
+in parallel workers.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import uuid
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+
+from hsitool.atomic import atomic_path
+from hsitool.errors import InputError, VizError
+from hsitool.viz.blueprint import Layout, build_blueprint
+from hsitool.viz.graph import log_graph, read_graph
+from hsitool.viz.prediction import Predictions, log_predictions, read_predictions
+from hsitool.viz.series import SERIES_VARIABLES, log_features
+from hsitool.viz.style import TimeAxis
+from hsitool.viz.world import WorldLogger, agent_styles, log_goals, log_obstacles
+
+__all__ = [
+    "APPLICATION_ID",
+    "RecordingInputs",
+    "RecordingSummary",
+    "load_inputs",
+    "record",
+    "serve_recording",
+    "write_recording",
+]
+
+log = logging.getLogger(__name__)
+
+APPLICATION_ID = "hsitool"
+MAX_SERIES_AGENTS = 4
+
+
+@dataclass
+class RecordingInputs:
+    """Everything a recording is built from, checked and loaded (tracks stay on disk)."""
+
+    log: Path
+    registry: pa.Table
+    goals: pa.Table
+    obstacles: list[dict[str, Any]]
+    metadata: dict[str, str]
+    agents: list[str] | None
+    start: float | None
+    end: float | None
+    features: pa.Table | None = None
+    graph: dict[str, Any] | None = None
+    predictions: Predictions | None = None
+    focus: str | None = None
+    layout: Layout = field(default_factory=Layout)
+
+
+@dataclass
+class RecordingSummary:
+    """What a recording holds (row counts per part)."""
+
+    path: str | None
+    track_rows: int
+    agents: int
+    frames: int
+    feature_rows: dict[str, int]
+    trace_rows: int
+    focus: str | None
+
+
+def _load_features(
+    path: Path, agents: list[str] | None, start: float | None, end: float | None
+) -> pa.Table | None:
+    from hsitool.features import load_features
+
+    if agents:
+        present = pc.unique(load_features(path, columns=["agent_id"]).column("agent_id"))
+        wanted = [a for a in agents if a in set(present.to_pylist())]
+        if not wanted:
+            log.warning("%s: no features for the selected agents; series skipped", path)
+            return None
+        table = load_features(path, agents=wanted)
+    else:
+        table = load_features(path)
+    if start is not None:
+        table = table.filter(pc.greater_equal(table.column("t"), start))
+    if end is not None:
+        table = table.filter(pc.less(table.column("t"), end))
+    return table
+
+
+def _rows_by_agent(table: pa.Table) -> list[str]:
+    counts = pc.value_counts(table.column("agent_id")).to_pylist()
+    return [
+        str(c["values"])
+        for c in sorted(counts, key=lambda c: (-int(c["counts"]), str(c["values"])))
+    ]
+
+
+def load_inputs(
+    log_path: str | Path,
+    *,
+    features: str | Path | None = None,
+    graph: str | Path | None = None,
+    predictions: str | Path | None = None,
+    agents: Sequence[str] | None = None,
+    start: float | None = None,
+    end: float | None = None,
+) -> RecordingInputs:
+    """Check and load the inputs of a recording; bad input raises ``InputError`` / ``VizError``."""
+    from hsitool.ingest import read_agents, read_goals, read_metadata, read_obstacles
+
+    p = Path(log_path)
+    if start is not None and end is not None and end <= start:
+        raise VizError(f"--end ({end}) must be after --start ({start})")
+    metadata = read_metadata(p)
+    registry = read_agents(p)
+    wanted = [str(a) for a in agents] if agents else None
+    if wanted:
+        known = set(registry.column("agent_id").to_pylist())
+        unknown = [a for a in wanted if a not in known]
+        if unknown:
+            raise InputError(p, f"no agents {unknown} in this log", field="agent_id")
+    inputs = RecordingInputs(
+        p, registry, read_goals(p), read_obstacles(p), metadata, wanted, start, end
+    )
+    if features is not None:
+        inputs.features = _load_features(Path(features), wanted, start, end)
+    if graph is not None:
+        inputs.graph = read_graph(graph)
+    if predictions is not None:
+        inputs.predictions = read_predictions(predictions, agents=wanted, start=start, end=end)
+    _plan(inputs)
+    return inputs
+
+
+def _plan(inputs: RecordingInputs) -> None:
+    """Choose the selected agent and the views."""
+    lay = Layout()
+    kinds = dict(
+        zip(
+            inputs.registry.column("agent_id").to_pylist(),
+            inputs.registry.column("kind").to_pylist(),
+            strict=True,
+        )
+    )
+    ranked: list[str] = []
+    if inputs.features is not None and inputs.features.num_rows:
+        ranked = _rows_by_agent(inputs.features)
+        ranked.sort(key=lambda a: kinds.get(a) != "human")  # stable: humans first
+        lay.series_vars = [v for v in SERIES_VARIABLES if v in inputs.features.column_names]
+    if inputs.agents:
+        inputs.focus = inputs.agents[0]
+        shown = [a for a in inputs.agents if a in ranked] if ranked else []
+    else:
+        humans = [a for a, k in kinds.items() if k == "human"]
+        inputs.focus = ranked[0] if ranked else (humans[0] if humans else None)
+        shown = ranked
+    lay.series_agents = shown[:MAX_SERIES_AGENTS]
+    if not lay.series_agents:
+        lay.series_vars = []
+    lay.graph = inputs.graph is not None
+    pred = inputs.predictions
+    if pred is not None:
+        lay.nmae = True
+        lay.prediction_vars = pred.variables() if pred.traces is not None else []
+        pa_agents = pred.agents()
+        if pa_agents:
+            lay.prediction_agent = inputs.focus if inputs.focus in pa_agents else pa_agents[0]
+    inputs.layout = lay
+
+
+def _recording_id(inputs: RecordingInputs) -> str:
+    """A recording id stable for the same inputs (log name, size, selection)."""
+    h = hashlib.sha256()
+    st = inputs.log.stat()
+    h.update(f"{inputs.log.name}|{st.st_size}|{inputs.agents}|{inputs.start}|{inputs.end}".encode())
+    return str(uuid.UUID(bytes=h.digest()[:16], version=4))
+
+
+def new_stream(inputs: RecordingInputs) -> Any:
+    """A fresh, explicit recording stream for ``inputs`` (not rerun's global one)."""
+    import rerun as rr
+
+    return rr.RecordingStream(APPLICATION_ID, recording_id=_recording_id(inputs))
+
+
+def record(rec: Any, inputs: RecordingInputs, *, batch_rows: int = 65_536) -> RecordingSummary:
+    """Log everything of ``inputs`` into the stream ``rec`` (its sinks are set by the caller)."""
+    from hsitool.ingest import read_tracks
+
+    rec.send_recording_name(inputs.log.stem)
+    axis = TimeAxis()
+    styles = agent_styles(inputs.registry)
+    log_goals(rec, inputs.goals)
+    log_obstacles(rec, inputs.obstacles)
+    world = WorldLogger(rec, axis, styles, agents=inputs.agents)
+    for batch in read_tracks(inputs.log, start=inputs.start, end=inputs.end, batch_rows=batch_rows):
+        world.add_batch(batch)
+    world.finish()
+    feature_rows: dict[str, int] = {}
+    if inputs.features is not None and inputs.features.num_rows:
+        if axis.epoch is None:
+            axis.decide(float(np.asarray(inputs.features.column("t").to_numpy())[0]))
+        colours = {aid: st.colour for aid, st in styles.items()}
+        radius = dict(
+            zip(
+                [str(g) for g in inputs.goals.column("goal_id").to_pylist()],
+                [float(v) for v in inputs.goals.column("radius").to_pylist()],
+                strict=True,
+            )
+        )
+        feature_rows = log_features(
+            rec, axis, inputs.features, colours=colours, focus=inputs.focus, goal_radius=radius
+        )
+    if inputs.graph is not None:
+        log_graph(rec, inputs.graph)
+    trace_rows = 0
+    if inputs.predictions is not None:
+        trace_rows = log_predictions(rec, axis, inputs.predictions)
+    return RecordingSummary(
+        path=None,
+        track_rows=world.rows,
+        agents=len(world.states),
+        frames=axis.n_frames,
+        feature_rows=feature_rows,
+        trace_rows=trace_rows,
+        focus=inputs.focus,
+    )
+
+
+def write_recording(
+    log: str | Path,
+    out_rrd: str | Path,
+    *,
+    features: str | Path | None = None,
+    graph: str | Path | None = None,
+    predictions: str | Path | None = None,
+    agents: Sequence[str] | None = None,
+    start: float | None = None,
+    end: float | None = None,
+    connect: str | None = None,
+    batch_rows: int = 65_536,
+) -> Path:
+    """Write a Rerun recording of ``log`` (and its features, graph, predictions) to ``out_rrd``.
+
+    ``graph`` is a ``graph.json`` (or the folder holding it), ``predictions`` a PRED_DIR.
+    ``agents`` limits the agents (the first one is the *selected* agent whose current goal is
+    highlighted), ``start``/``end`` the time span in seconds of the log's clock. ``connect``
+    (a ``rerun+http://HOST:PORT/proxy`` URL) also streams the recording to a running viewer.
+    The file appears at ``out_rrd`` only once complete, footer included.
+    """
+    import rerun as rr
+
+    inputs = load_inputs(
+        log,
+        features=features,
+        graph=graph,
+        predictions=predictions,
+        agents=agents,
+        start=start,
+        end=end,
+    )
+    out = Path(out_rrd)
+    blueprint = build_blueprint(inputs.layout)
+    with atomic_path(out, suffix=".rrd") as tmp:
+        rec = new_stream(inputs)
+        try:
+            if connect:
+                rec.set_sinks(rr.FileSink(tmp), rr.GrpcSink(connect), default_blueprint=blueprint)
+            else:
+                rec.save(tmp, default_blueprint=blueprint)
+            summary = record(rec, inputs, batch_rows=batch_rows)
+            rec.flush()
+        finally:
+            rec.disconnect()
+    log_summary(summary, out)
+    return out
+
+
+def log_summary(summary: RecordingSummary, out: Path | None) -> None:
+    """One info line about a finished recording."""
+    log.info(
+        "%s: %d track rows of %d agents over %d frames, %d feature rows, %d trace rows",
+        out if out is not None else "recording",
+        summary.track_rows,
+        summary.agents,
+        summary.frames,
+        sum(summary.feature_rows.values()),
+        summary.trace_rows,
+    )
+
+
+def serve_recording(inputs: RecordingInputs, *, port: int = 9876) -> tuple[Any, str]:
+    """Host the recording on a gRPC server; returns ``(stream, url)``. Keep the stream alive."""
+    import rerun as rr
+
+    rec = new_stream(inputs)
+    sink = rr.GrpcServerSink(port=port)
+    rec.set_sinks(sink, default_blueprint=build_blueprint(inputs.layout))
+    summary = record(rec, inputs)
+    rec.flush()
+    log_summary(summary, None)
+    return rec, str(sink.uri)

@@ -1,0 +1,177 @@
+"""Screenshots of a recording from a headless Rerun viewer (no X server, no GPU needed).
+
+The viewer renders on the CPU with Mesa's lavapipe Vulkan driver (Debian: ``mesa-vulkan-drivers``).
+:func:`screenshot` spawns ``rerun --headless`` on a free port, opens the file, moves the time cursor
+(rerun's viewer-control client, ``rerun.experimental.ViewerClient``) and saves the picture;
+:func:`cli_screenshot` is the plain ``rerun FILE --headless --screenshot-to`` variant (time cursor
+at the recording's start).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+from hsitool.errors import VizError
+
+__all__ = ["LAVAPIPE_ICD", "cli_screenshot", "rerun_executable", "screenshot", "viewer_env"]
+
+log = logging.getLogger(__name__)
+
+LAVAPIPE_ICD = Path("/usr/share/vulkan/icd.d/lvp_icd.x86_64.json")
+
+
+def rerun_executable() -> str:
+    """The ``rerun`` CLI of this environment (next to the interpreter, else on PATH)."""
+    beside = Path(sys.executable).with_name("rerun")
+    if beside.is_file():
+        return str(beside)
+    found = shutil.which("rerun")
+    if found is None:
+        raise VizError("the 'rerun' viewer executable is not installed (pip install rerun-sdk)")
+    return found
+
+
+def viewer_env(base: dict[str, str] | None = None) -> dict[str, str]:
+    """Environment for a headless viewer: Vulkan backend, lavapipe when no ICD is chosen."""
+    env = dict(os.environ if base is None else base)
+    env.setdefault("WGPU_BACKEND", "vulkan")
+    if "VK_ICD_FILENAMES" not in env and LAVAPIPE_ICD.is_file():
+        env["VK_ICD_FILENAMES"] = str(LAVAPIPE_ICD)
+    env.setdefault("RUST_LOG", "warn")
+    return env
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@contextlib.contextmanager
+def _environ(env: dict[str, str]) -> Iterator[None]:
+    """Temporarily run with ``env`` as the process environment (the viewer inherits it)."""
+    old = dict(os.environ)
+    os.environ.clear()
+    os.environ.update(env)
+    try:
+        yield
+    finally:
+        os.environ.clear()
+        os.environ.update(old)
+
+
+def screenshot(
+    rrd: str | Path,
+    png: str | Path,
+    *,
+    at: float | None = None,
+    timeline: str = "time",
+    timeout: float = 60.0,
+    settle: float = 1.0,
+) -> Path:
+    """Save a screenshot of ``rrd`` with the time cursor at ``at`` (seconds; the middle if None).
+
+    ``at`` is on the log's clock: seconds since the Unix epoch for epoch-stamped logs, else the
+    log's relative seconds. Raises :class:`VizError` when no viewer can run here.
+    """
+    from rerun.experimental import ViewerClient
+
+    rrd, png = Path(rrd).resolve(), Path(png).resolve()
+    if not rrd.is_file():
+        raise VizError(f"{rrd}: no such recording")
+    png.parent.mkdir(parents=True, exist_ok=True)
+    with _environ(viewer_env()):
+        try:
+            viewer = ViewerClient.spawn(
+                headless=True,
+                port=_free_port(),
+                hide_welcome_screen=True,
+                executable_path=rerun_executable(),
+            )
+        except Exception as err:  # the bindings raise RuntimeError subclasses
+            raise VizError(f"cannot start a headless Rerun viewer ({err})") from err
+    try:
+        viewer.open(str(rrd))
+        line = _wait_loaded(viewer, timeline, timeout)
+        time.sleep(settle)
+        if line is not None:
+            t = at if at is not None else None
+            if line.time_type == "sequence":
+                mid = (line.start + line.end) // 2
+                viewer.set_time(
+                    timeline, sequence=int(t) if t is not None else mid, play_state="paused"
+                )
+            else:
+                seconds = t if t is not None else (line.start + line.end) / 2e9
+                kw = (
+                    {"timestamp": seconds}
+                    if line.time_type == "timestamp"
+                    else {"duration": seconds}
+                )
+                viewer.set_time(timeline, play_state="paused", **kw)  # type: ignore[call-overload]
+            time.sleep(settle / 2)
+        viewer.save_screenshot(str(png))
+    except VizError:
+        raise
+    except Exception as err:
+        raise VizError(f"headless Rerun viewer failed ({err})") from err
+    finally:
+        with contextlib.suppress(Exception):
+            viewer.quit()
+    if not png.is_file():
+        raise VizError(f"the viewer wrote no screenshot to {png}")
+    return png
+
+
+def _wait_loaded(viewer: Any, timeline: str, timeout: float) -> Any:
+    """Wait until the opened recording reports its timelines; return ``timeline``'s entry."""
+    deadline = time.monotonic() + timeout
+    loaded_at: float | None = None
+    while True:
+        state = viewer.get_state()
+        if not state.loading and state.recordings:
+            for rec in state.recordings:
+                for line in rec.timelines:
+                    if line.name == timeline:
+                        return line
+            loaded_at = loaded_at or time.monotonic()
+            if time.monotonic() - loaded_at > 3.0:  # loaded, but without that timeline
+                return None
+        if time.monotonic() > deadline:
+            raise VizError(f"the viewer did not load the recording within {timeout:.0f} s")
+        time.sleep(0.2)
+
+
+def cli_screenshot(
+    rrd: str | Path,
+    png: str | Path,
+    *,
+    size: str = "1280x720",
+    env: dict[str, str] | None = None,
+    timeout: float = 120.0,
+) -> subprocess.CompletedProcess[str]:
+    """``rerun RRD --headless --screenshot-to PNG --window-size SIZE --renderer vulkan``."""
+    cmd = [
+        rerun_executable(),
+        str(rrd),
+        "--headless",
+        "--screenshot-to",
+        str(png),
+        "--window-size",
+        size,
+        "--renderer",
+        "vulkan",
+    ]
+    return subprocess.run(
+        cmd, env=viewer_env(env), capture_output=True, text=True, timeout=timeout, check=False
+    )
