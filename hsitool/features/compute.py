@@ -1,0 +1,358 @@
+"""``compute_features``: stream a common-schema MCAP log into a features folder.
+
+Data flow per chunk of ``read_tracks``: raw states -> :class:`Resampler` (regular grid, segments)
+-> a small pool of samples whose time step may still gain agents -> once a time step is final
+(every agent present at it is known: the reader is ``max_gap`` past it) the cross-agent step
+(closest obstacle, VO) runs on all final samples at once -> per-agent buffers -> each segment,
+once closed, is finished (goals, theta_g, d_g, v, risk, subsampling) and written as one Parquet
+file. Memory holds one open segment per agent (at most ``max_segment`` samples) plus the pool.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+
+from hsitool.atomic import atomic_dir
+from hsitool.errors import FeaturesError
+from hsitool.features.goals import GoalSet, read_goal_csv
+from hsitool.features.mining import GoalMiner
+from hsitool.features.obstacles import annotate_obstacles
+from hsitool.features.params import FeatureParams
+from hsitool.features.resample import SAMPLE_DTYPE, Resampler
+from hsitool.features.segment import SegmentWriter
+from hsitool.features.store import FEATURES_SUBDIR, REPORT_NAME
+
+__all__ = ["FeaturesSummary", "compute_features"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class FeaturesSummary:
+    """What a features run read and wrote."""
+
+    out_dir: str
+    scenario: str
+    rows_read: int
+    samples: int
+    kept: int
+    agents: int
+    segments: int
+    rate_hz: float
+    max_gap_s: float
+    goals: int
+    goal_source: str
+    isolated_rows: int
+    seconds: float
+
+    def line(self) -> str:
+        """One-line human summary."""
+        return (
+            f"{self.out_dir}: {self.samples} samples ({self.kept} kept) in {self.segments} "
+            f"segments of {self.agents} agents at {self.rate_hz:g} Hz from {self.rows_read} "
+            f"rows; {self.goals} goals ({self.goal_source}); scenario {self.scenario}; "
+            f"{self.isolated_rows} isolated rows; {self.seconds:.1f} s"
+        )
+
+
+def _median_step(log_path: Path) -> float:
+    """Median time between consecutive observations of the same agent in the log's first
+    65 536 rows (a fixed amount, so the result does not depend on any chunk size)."""
+    from hsitool.ingest import read_tracks
+
+    for batch in read_tracks(log_path, batch_rows=65_536):
+        t = batch.column("t").to_numpy()
+        ids = pc.dictionary_encode(batch.column("agent_id")).indices.to_numpy()
+        order = np.lexsort((t, ids))
+        t, ids = t[order], ids[order]
+        same = ids[1:] == ids[:-1]
+        steps = (t[1:] - t[:-1])[same]
+        steps = steps[steps > 0]
+        if len(steps):
+            return float(np.median(steps))
+        break
+    raise FeaturesError(f"{log_path}: cannot infer a sampling rate (give --rate)")
+
+
+def _resolve_goals(log_path: Path, p: FeatureParams, max_gap: float) -> tuple[GoalSet, str]:
+    from hsitool.ingest import read_goals, read_tracks
+
+    if p.goals == "log":
+        goals = GoalSet.from_table(read_goals(log_path))
+        if not len(goals):
+            log.warning(
+                "%s: the log stores no goals; goal columns will be empty "
+                "(use --goals auto or a CSV)",
+                log_path,
+            )
+        return goals, "log"
+    if p.goals == "auto":
+        miner = GoalMiner(max_gap=max(max_gap, 1.0))
+        lookup: dict[str, int] = {}
+        for batch in read_tracks(log_path, batch_rows=p.chunk_rows):
+            enc = pc.dictionary_encode(batch.column("agent_id"))
+            local = np.array(
+                [lookup.setdefault(a, len(lookup)) for a in enc.dictionary.to_pylist()]
+            )
+            code = local[enc.indices.to_numpy()] if len(local) else np.zeros(0, np.int64)
+            miner.push(
+                code,
+                batch.column("t").to_numpy(),
+                batch.column("x").to_numpy(),
+                batch.column("y").to_numpy(),
+            )
+        goals = miner.goals(max_goals=p.auto_goal_count)
+        log.info(
+            "mined %d goals: %s",
+            len(goals),
+            ", ".join(
+                f"{i} ({x:.2f}, {y:.2f}) r {r:.2f}"
+                for i, x, y, r in zip(goals.ids, goals.x, goals.y, goals.radius, strict=True)
+            ),
+        )
+        return goals, "auto"
+    return read_goal_csv(p.goals), "csv"
+
+
+class _Buffers:
+    """Per-agent lists of final samples waiting for their segment to close."""
+
+    def __init__(self, writer: SegmentWriter, resampler: Resampler, selected: np.ndarray) -> None:
+        self.writer = writer
+        self.resampler = resampler
+        self.selected = selected
+        self.parts: dict[int, list[np.ndarray]] = {}
+
+    def add(self, final: np.ndarray) -> None:
+        if len(final) == 0:
+            return
+        final = final[np.lexsort((final["k"], final["code"]))]
+        final = final[self.selected[final["code"]]]
+        if len(final) == 0:
+            return
+        code = final["code"]
+        cuts = np.flatnonzero(code[1:] != code[:-1]) + 1
+        for part in np.split(final, cuts):
+            self.parts.setdefault(int(part["code"][0]), []).append(part)
+
+    def flush(self, pool: np.ndarray, t_read: float, everything: bool = False) -> None:
+        if not self.parts:
+            return
+        codes = np.array(sorted(self.parts), dtype=np.int64)
+        big = np.iinfo(np.int64).max
+        if everything:
+            limit = np.full(len(codes), big)
+        else:
+            open_seg = self.resampler.open_segment(codes, t_read)
+            limit = np.where(open_seg >= 0, open_seg, big)
+            if len(pool):
+                pool_min = np.full(len(self.selected), big)
+                np.minimum.at(pool_min, pool["code"], pool["seg"].astype(np.int64))
+                limit = np.minimum(limit, pool_min[codes])
+        for code, lim in zip(codes.tolist(), limit.tolist(), strict=True):
+            parts = self.parts[code]
+            arr = parts[0] if len(parts) == 1 else np.concatenate(parts)
+            if arr["seg"][0] >= lim:
+                self.parts[code] = [arr]
+                continue
+            done = int(np.searchsorted(arr["seg"], lim, side="left"))
+            closed, rest = arr[:done], arr[done:]
+            cuts = np.flatnonzero(closed["seg"][1:] != closed["seg"][:-1]) + 1
+            use_source = bool(self.resampler.use_source[code])
+            for seg in np.split(closed, cuts):
+                self.writer.write(seg, use_source)
+            if len(rest):
+                self.parts[code] = [rest]
+            else:
+                del self.parts[code]
+
+
+def compute_features(
+    log_path: str | Path,
+    out_dir: str | Path,
+    *,
+    scenario: str = "human-goal",
+    goals: str | Path = "log",
+    goal_mode: str = "hindsight",
+    theta_wrap: str = "2pi",
+    risk: str = "paper",
+    eta0: float = 1.5,
+    rate: float | None = None,
+    subsample: str = "none",
+    agents: Sequence[str] | None = None,
+    chunk_rows: int = 65_536,
+    **options: Any,
+) -> FeaturesSummary:
+    """Compute the interaction variables of every agent of ``log_path`` into ``out_dir``.
+
+    Extra ``options`` are the other :class:`FeatureParams` fields (``safety_radius``,
+    ``obstacle_range``, ``max_gap``, ``max_segment``, ``speed_source``, ``median_window``,
+    ``auto_goal_count``, ``online_min_speed``, ``online_heading_window``).
+    See ``docs/features.md`` for the columns and the method.
+    """
+    from hsitool.ingest import read_agents, read_metadata, read_tracks
+    from hsitool.manifest import write_manifest
+    from hsitool.progress import progress
+
+    started = time.perf_counter()
+    log_path, out_dir = Path(log_path), Path(out_dir)
+    unknown = set(options) - set(FeatureParams.__dataclass_fields__)
+    if unknown:
+        raise FeaturesError(f"unknown features options: {sorted(unknown)}")
+    p = FeatureParams(
+        scenario=scenario,
+        goals=str(goals),
+        goal_mode=goal_mode,
+        theta_wrap=theta_wrap,
+        risk=risk,
+        eta0=float(eta0),
+        rate=rate,
+        subsample=subsample,
+        agents=tuple(agents) if agents else None,
+        chunk_rows=int(chunk_rows),
+        **options,
+    )
+    meta = read_metadata(log_path)
+    registry = read_agents(log_path).sort_by("index")
+    agent_ids = [str(a) for a in registry.column("agent_id").to_pylist()]
+    agent_kinds = [str(k) for k in registry.column("kind").to_pylist()]
+    src_rate = float(meta["frame_rate_hz"]) if meta.get("frame_rate_hz") else None
+    rate_hz = p.rate or src_rate or 1.0 / _median_step(log_path)
+    max_gap = p.max_gap or max(5.0 / rate_hz, 2.0 / src_rate if src_rate else 0.0, 0.5)
+    p = p.resolved(rate_hz, max_gap)
+    dt = 1.0 / rate_hz
+    if p.agents:
+        absent = sorted(set(p.agents) - set(agent_ids))
+        if absent:
+            raise FeaturesError(f"{log_path}: no agents {absent} in the log")
+    goal_set, goal_source = _resolve_goals(log_path, p, max_gap)
+
+    n_agents = len(agent_ids)
+    selected = np.ones(n_agents, bool)
+    if p.agents:
+        selected[:] = False
+        selected[[agent_ids.index(a) for a in p.agents]] = True
+    eligible = np.array([k in ("human", "robot") for k in agent_kinds], bool)
+    id_array = pa.array(agent_ids, pa.string())
+    seen = np.zeros(n_agents, bool)
+    resampler = Resampler(dt, max_gap, p.max_segment)
+    resampler.set_source_mode(np.arange(n_agents), np.zeros(n_agents, bool))
+    total_rows = int(meta.get("rows_written", "0") or 0)
+
+    with atomic_dir(out_dir) as tmp:
+        (tmp / FEATURES_SUBDIR).mkdir()
+        writer = SegmentWriter(
+            tmp,
+            dataset=meta.get("dataset") or "unknown",
+            params=p,
+            goals=goal_set,
+            dt=dt,
+            agent_ids=agent_ids,
+            agent_kinds=agent_kinds,
+        )
+        buffers = _Buffers(writer, resampler, selected)
+        pool = np.empty(0, SAMPLE_DTYPE)
+        rows_read = 0
+
+        def cross(final: np.ndarray) -> None:
+            if p.scenario == "moving-obstacles":
+                annotate_obstacles(
+                    final,
+                    eligible,
+                    variant=p.risk,
+                    eta0=p.eta0,
+                    radius=p.safety_radius,
+                    search_range=p.obstacle_range,
+                    dt=dt,
+                )
+            buffers.add(final)
+
+        with progress("features", total=total_rows or None) as bar:
+            for batch in read_tracks(log_path, batch_rows=p.chunk_rows):
+                n = batch.num_rows
+                rows_read += n
+                code = (
+                    pc.index_in(batch.column("agent_id"), value_set=id_array)
+                    .to_numpy(zero_copy_only=False)
+                    .astype(np.int64)
+                )
+                t = batch.column("t").to_numpy()
+                vx = batch.column("vx").to_numpy(zero_copy_only=False)
+                vy = batch.column("vy").to_numpy(zero_copy_only=False)
+                uniq, first = np.unique(code, return_index=True)
+                new = ~seen[uniq]
+                if new.any():
+                    src = np.isfinite(vx[first[new]]) & np.isfinite(vy[first[new]])
+                    if p.speed_source != "auto":
+                        src[:] = p.speed_source == "source"
+                    resampler.set_source_mode(uniq[new], src)
+                    seen[uniq[new]] = True
+                samples = resampler.push(
+                    code, t, batch.column("x").to_numpy(), batch.column("y").to_numpy(), vx, vy
+                )
+                pool = np.concatenate([pool, samples]) if len(pool) else samples
+                t_read = float(t[-1])
+                k_final = math.floor((t_read - max_gap) / dt - 1e-6)
+                is_final = pool["k"] <= k_final
+                if is_final.any():
+                    cross(pool[is_final])
+                    pool = pool[~is_final]
+                buffers.flush(pool, t_read)
+                bar.advance(n)
+            resampler.finish()
+            cross(pool)
+            buffers.flush(np.empty(0, SAMPLE_DTYPE), math.inf, everything=True)
+
+        report = writer.report_table().sort_by(
+            [
+                ("agent_id", "ascending"),
+                ("segment", "ascending"),
+                ("step", "ascending"),
+                ("window_start", "ascending"),
+            ]
+        )
+        import pyarrow.parquet as pq
+
+        pq.write_table(report, tmp / REPORT_NAME, compression="zstd")
+        summary = FeaturesSummary(
+            out_dir=str(out_dir),
+            scenario=p.scenario,
+            rows_read=rows_read,
+            samples=writer.rows,
+            kept=writer.kept,
+            agents=len(writer.agents_written),
+            segments=writer.segments,
+            rate_hz=rate_hz,
+            max_gap_s=max_gap,
+            goals=len(goal_set),
+            goal_source=goal_source,
+            isolated_rows=resampler.isolated,
+            seconds=0.0,
+        )
+        summary.seconds = time.perf_counter() - started
+        write_manifest(
+            tmp,
+            stage="features",
+            params=p.to_json(),
+            inputs=[log_path],
+            extra={
+                "dataset": meta.get("dataset", ""),
+                "variables": list(p.variables),
+                "columns": [f.name for f in writer.schema],
+                "goals": goal_set.to_table().to_pylist(),
+                "goal_source": goal_source,
+                "summary": {k: v for k, v in asdict(summary).items() if k != "seconds"},
+            },
+        )
+    log.debug("%s", summary.line())
+    return summary

@@ -1,0 +1,48 @@
+"""Goal-relative kinematics: theta_g, d_g and the speed v."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+
+__all__ = ["goal_terms", "median_filter", "speed"]
+
+
+def goal_terms(
+    x: np.ndarray, y: np.ndarray, gx: np.ndarray, gy: np.ndarray, wrap: str
+) -> tuple[np.ndarray, np.ndarray]:
+    """``theta_g = atan2(gy - y, gx - x)`` (world frame) and ``d_g`` (m).
+
+    ``wrap`` "2pi" maps theta_g to [0, 2 pi) (the authors' THÖR choice), "pi" leaves (-pi, pi].
+    NaN where there is no goal.
+    """
+    dx, dy = gx - x, gy - y
+    theta = np.arctan2(dy, dx)
+    if wrap == "2pi":
+        theta = np.mod(theta, 2 * np.pi)
+        theta = np.where(theta >= 2 * np.pi, 0.0, theta)
+    return theta, np.hypot(dx, dy)
+
+
+def median_filter(values: np.ndarray, window: int) -> np.ndarray:
+    """Moving median with MATLAB ``medfilt1`` alignment (window k-n//2 .. k+(n-1)//2 for even
+    n, centred for odd n), the window shrunk at the ends ("truncate")."""
+    n = len(values)
+    if window <= 1 or n == 0:
+        return values.copy()
+    before = window // 2
+    after = window - before - 1
+    out = np.empty(n)
+    if n >= window:
+        out[before : n - after] = np.median(sliding_window_view(values, window), axis=1)
+        edges = list(range(min(before, n))) + list(range(max(n - after, 0), n))
+    else:
+        edges = list(range(n))
+    for i in edges:
+        out[i] = np.median(values[max(0, i - before) : min(n, i + after + 1)])
+    return out
+
+
+def speed(vx: np.ndarray, vy: np.ndarray, window: int) -> np.ndarray:
+    """Speed |(vx, vy)| (m/s) through a ``window``-sample median filter (1 = none)."""
+    return median_filter(np.hypot(vx, vy), window)

@@ -1,0 +1,103 @@
+"""Cross-agent step: the closest other agent at each time step and the VO against it.
+
+Works on a block of final resampled samples (every agent's state at each grid step in the block
+is known). The nearest-neighbour search runs for the whole block at once: each sample becomes the
+3-D point ``(x, y, (k - k0) * SEP)`` with ``SEP`` larger than any search radius, so one k-d tree
+query finds the nearest agent *at the same time step*; no loop over time steps.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hsitool.features.vo import VOResult, vo_cone, vo_triangle
+
+__all__ = ["annotate_obstacles"]
+
+_SEP = 1000.0  # metres between time-step layers; > the largest allowed obstacle_range (100 m)
+
+
+def _vo(
+    variant: str,
+    pa: np.ndarray,
+    va: np.ndarray,
+    pb: np.ndarray,
+    vb: np.ndarray,
+    eta0: float,
+    radius: float,
+    dt: float,
+) -> VOResult:
+    if variant == "paper":
+        return vo_cone(pa, va, pb, vb, radius)
+    return vo_triangle(pa, va, pb, vb, eta0, dt)
+
+
+def annotate_obstacles(
+    samples: np.ndarray,
+    eligible: np.ndarray,
+    *,
+    variant: str,
+    eta0: float,
+    radius: float,
+    search_range: float,
+    dt: float,
+) -> None:
+    """Fill the obstacle and VO fields of ``samples`` (SAMPLE_DTYPE) in place.
+
+    ``eligible[code]`` says whether an agent counts as an obstacle (humans and robots).
+    """
+    from scipy.spatial import cKDTree
+
+    n = len(samples)
+    if n == 0:
+        return
+    k = samples["k"]
+    pts = np.column_stack([samples["x"], samples["y"], (k - k.min()).astype(np.float64) * _SEP])
+    elig_rows = np.flatnonzero(eligible[samples["code"]])
+    if len(elig_rows) == 0:
+        return
+    tree = cKDTree(pts[elig_rows])
+    kq = min(2, len(elig_rows))
+    dist, idx = tree.query(pts, k=kq, distance_upper_bound=search_range)
+    dist = dist.reshape(n, kq)
+    idx = idx.reshape(n, kq)
+    valid = idx < len(elig_rows)
+    cand = np.where(valid, elig_rows[np.minimum(idx, len(elig_rows) - 1)], -1)
+    rows = np.arange(n)
+    use0 = valid[:, 0] & (cand[:, 0] != rows)
+    use1 = ~use0 & valid[:, 1] & (cand[:, 1] != rows) if kq == 2 else np.zeros(n, bool)
+    other = np.where(use0, cand[:, 0], np.where(use1, cand[:, 1], -1))
+    odist = np.where(use0, dist[:, 0], np.where(use1, dist[:, kq - 1], np.nan))
+    has = other >= 0
+    samples["ob"] = np.where(has, samples["code"][np.maximum(other, 0)], -1)
+    samples["ob_dist"] = odist
+
+    near = np.flatnonzero(has & (odist < eta0))
+    if len(near):
+        b = other[near]
+        pa = np.column_stack([samples["x"][near], samples["y"][near]])
+        va = np.column_stack([samples["vx"][near], samples["vy"][near]])
+        pb = np.column_stack([samples["x"][b], samples["y"][b]])
+        vb = np.column_stack([samples["vx"][b], samples["vy"][b]])
+        res = _vo(variant, pa, va, pb, vb, eta0, radius, dt)
+        samples["inside"][near] = res.inside
+        samples["d_op"][near] = res.d_op
+        samples["d_bp"][near] = res.d_bp
+        for name in ("apex_x", "apex_y", "left_x", "left_y", "right_x", "right_y"):
+            samples[name][near] = getattr(res, name)
+
+    if variant == "sim-code":
+        all_tree = cKDTree(pts)
+        pairs = tree.sparse_distance_matrix(all_tree, eta0, output_type="ndarray")
+        bi = elig_rows[pairs["i"]]
+        ai = pairs["j"].astype(np.int64)
+        keep = (ai != bi) & (pairs["v"] < eta0)
+        ai, bi = ai[keep], bi[keep]
+        if len(ai):
+            pa = np.column_stack([samples["x"][ai], samples["y"][ai]])
+            va = np.column_stack([samples["vx"][ai], samples["vy"][ai]])
+            pb = np.column_stack([samples["x"][bi], samples["y"][bi]])
+            vb = np.column_stack([samples["vx"][bi], samples["vy"][bi]])
+            res = vo_triangle(pa, va, pb, vb, eta0, dt)
+            terms = np.exp(res.d_op + res.d_bp)
+            samples["risk_sum"] = np.bincount(ai, weights=terms, minlength=n)

@@ -1,0 +1,227 @@
+"""Streaming resampling of every agent's track onto one regular time grid.
+
+The grid is ``t_k = k * dt`` (k integer, absolute clock), shared by all agents so that time steps
+line up across agents. Between two consecutive observations of an agent at most ``max_gap`` apart
+the position is interpolated linearly; a longer gap ends the segment (never interpolated across)
+and the next observation starts a new one. A segment is also cut every ``max_segment`` samples so
+that no per-agent buffer grows without bound. All of it is vectorised over a whole chunk; the only
+state carried from chunk to chunk is one observation and a few counters per agent, so the output
+does not depend on how the input is chunked.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["SAMPLE_DTYPE", "Resampler"]
+
+#: One resampled agent state, with the cross-agent (obstacle / VO) fields filled in later.
+SAMPLE_DTYPE = np.dtype(
+    [
+        ("code", "<i4"),  # agent index (order of first appearance)
+        ("k", "<i8"),  # grid index: t = k * dt
+        ("seg", "<i4"),  # segment number of the agent
+        ("x", "<f8"),
+        ("y", "<f8"),
+        ("vx", "<f8"),
+        ("vy", "<f8"),
+        ("ob", "<i4"),  # closest obstacle's code, -1 when none within range
+        ("ob_dist", "<f8"),
+        ("inside", "?"),
+        ("d_op", "<f8"),
+        ("d_bp", "<f8"),
+        ("apex_x", "<f8"),
+        ("apex_y", "<f8"),
+        ("left_x", "<f8"),
+        ("left_y", "<f8"),
+        ("right_x", "<f8"),
+        ("right_y", "<f8"),
+        ("risk_sum", "<f8"),  # sim-code: sum over obstacles within eta0 of exp(d_op + d_bp)
+    ]
+)
+
+_TOL = 1e-9
+
+
+def _group_starts(code: np.ndarray) -> np.ndarray:
+    """Boolean mask: True where a run of equal ``code`` values starts."""
+    out = np.ones(len(code), dtype=bool)
+    out[1:] = code[1:] != code[:-1]
+    return out
+
+
+def _cumsum_in_groups(values: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    """Inclusive cumulative sum of ``values`` restarting at every group start."""
+    c = np.cumsum(values)
+    idx = np.flatnonzero(starts)
+    before = np.zeros(len(values), dtype=c.dtype)
+    if len(idx):
+        offsets = c[idx] - values[idx]
+        sizes = np.diff(np.r_[idx, len(values)])
+        before = np.repeat(offsets, sizes)
+    return c - before
+
+
+class Resampler:
+    """Turn time-ordered raw agent states into regular-grid samples, chunk by chunk."""
+
+    def __init__(self, dt: float, max_gap: float, max_segment: int) -> None:
+        self.dt = float(dt)
+        self.max_gap = float(max_gap)
+        self.max_segment = int(max_segment)
+        self.isolated = 0  # observations that formed a segment of their own (no grid sample)
+        n = 0
+        self.has_carry = np.zeros(n, bool)
+        self.last_t = np.zeros(n)
+        self.last = np.zeros((n, 4))  # x, y, vx, vy of the carried observation
+        self.carry_start = np.zeros(n, bool)
+        self.carry_gapseg = np.zeros(n, np.int64)
+        self.s_gapseg = np.zeros(n, np.int64)  # gap-segment of the agent's last sample
+        self.s_pos = np.zeros(n, np.int64)  # its position within that gap-segment
+        self.s_seg = np.zeros(n, np.int64)  # its segment number (-1: no sample yet)
+        self.use_source = np.zeros(n, bool)  # per agent: velocity from the source columns
+
+    def _grow(self, n: int) -> None:
+        old = len(self.has_carry)
+        if n <= old:
+            return
+        extra = n - old
+        self.has_carry = np.r_[self.has_carry, np.zeros(extra, bool)]
+        self.last_t = np.r_[self.last_t, np.zeros(extra)]
+        self.last = np.vstack([self.last, np.zeros((extra, 4))])
+        self.carry_start = np.r_[self.carry_start, np.zeros(extra, bool)]
+        self.carry_gapseg = np.r_[self.carry_gapseg, np.full(extra, -1, np.int64)]
+        self.s_gapseg = np.r_[self.s_gapseg, np.full(extra, -1, np.int64)]
+        self.s_pos = np.r_[self.s_pos, np.zeros(extra, np.int64)]
+        self.s_seg = np.r_[self.s_seg, np.full(extra, -1, np.int64)]
+        self.use_source = np.r_[self.use_source, np.zeros(extra, bool)]
+
+    def set_source_mode(self, codes: np.ndarray, use_source: np.ndarray) -> None:
+        """Fix, for agents seen for the first time, whether their velocity comes from the source."""
+        self._grow(int(codes.max()) + 1 if len(codes) else 0)
+        self.use_source[codes] = use_source
+
+    def push(
+        self,
+        code: np.ndarray,
+        t: np.ndarray,
+        x: np.ndarray,
+        y: np.ndarray,
+        vx: np.ndarray,
+        vy: np.ndarray,
+    ) -> np.ndarray:
+        """Add one chunk of raw states (time-ordered, whole time steps); return new samples.
+
+        Samples come sorted by (code, k); only the cross-agent fields are left unset.
+        """
+        if len(code) == 0:
+            return np.empty(0, SAMPLE_DTYPE)
+        self._grow(int(code.max()) + 1)
+        # the carried last observation of each agent present in this chunk, then the chunk
+        present = np.unique(code)
+        carried = present[self.has_carry[present]]
+        all_code = np.r_[carried, code].astype(np.int64)
+        all_t = np.r_[self.last_t[carried], t]
+        vals = np.vstack([self.last[carried], np.column_stack([x, y, vx, vy])])
+        is_carry = np.r_[np.ones(len(carried), bool), np.zeros(len(code), bool)]
+        order = np.lexsort((~is_carry, all_t, all_code))
+        all_code, all_t, vals, is_carry = (
+            all_code[order],
+            all_t[order],
+            vals[order],
+            is_carry[order],
+        )
+        first = _group_starts(all_code)
+        n_obs = len(all_code)
+
+        dt_obs = np.zeros(n_obs)
+        dt_obs[1:] = all_t[1:] - all_t[:-1]
+        gap = ~first & (dt_obs > self.max_gap * (1 + 1e-9))
+        start = gap.copy()
+        start[first & ~is_carry] = True  # an agent's first observation ever
+        start[is_carry] = self.carry_start[all_code[is_carry]]
+        base = np.where(
+            first & is_carry, self.carry_gapseg[all_code], np.where(first, -1, 0)
+        ).astype(np.int64)
+        counted = np.where(is_carry, 0, start.astype(np.int64))
+        gapseg = _cumsum_in_groups(base + counted, first)
+
+        # isolated observations: a segment start followed directly by a gap
+        self.isolated += int(np.count_nonzero(gap[1:] & start[:-1]))
+
+        # intervals (i-1, i] within an agent and without a gap
+        iv = np.flatnonzero(~first & ~gap)
+        t1, t2 = all_t[iv - 1], all_t[iv]
+        inclusive = start[iv - 1]
+        kf1, kf2 = t1 / self.dt, t2 / self.dt
+        kl = np.where(inclusive, np.ceil(kf1 - _TOL), np.floor(kf1 + _TOL) + 1).astype(np.int64)
+        kh = np.floor(kf2 + _TOL).astype(np.int64)
+        count = np.clip(kh - kl + 1, 0, None)
+        total = int(count.sum())
+        out = np.zeros(total, SAMPLE_DTYPE)
+        rep = np.repeat(np.arange(len(iv)), count)
+        offs = np.cumsum(count) - count
+        k = kl[rep] + (np.arange(total) - offs[rep])
+        span = (t2 - t1)[rep]
+        frac = np.clip((k * self.dt - t1[rep]) / np.where(span > 0, span, 1.0), 0.0, 1.0)
+        a, b = vals[iv - 1][rep], vals[iv][rep]
+        pos = a[:, :2] + frac[:, None] * (b[:, :2] - a[:, :2])
+        slope = (b[:, :2] - a[:, :2]) / np.where(span > 0, span, np.inf)[:, None]
+        src = a[:, 2:] + frac[:, None] * (b[:, 2:] - a[:, 2:])
+        scode = all_code[iv][rep]
+        use_src = self.use_source[scode] & np.isfinite(src).all(axis=1)
+        vel = np.where(use_src[:, None], src, slope)
+        sgap = gapseg[iv][rep]
+
+        # segment numbers: a new one at each gap-segment and every max_segment samples
+        sfirst = _group_starts(scode)
+        run_start = sfirst.copy()
+        run_start[1:] |= sgap[1:] != sgap[:-1]
+        carried_run = sfirst & (self.s_gapseg[scode] == sgap)
+        run_base = np.where(carried_run, self.s_pos[scode] + 1, 0)
+        spos = _cumsum_in_groups(np.ones(total, np.int64), run_start) - 1
+        if total:
+            run_idx = np.flatnonzero(run_start)
+            spos += np.repeat(run_base[run_idx], np.diff(np.r_[run_idx, total]))
+        new_seg = (spos % self.max_segment) == 0
+        seg_base = np.where(sfirst, self.s_seg[scode], 0)
+        seg = _cumsum_in_groups(seg_base + new_seg.astype(np.int64), sfirst)
+
+        out["code"], out["k"], out["seg"] = scode, k, seg
+        out["x"], out["y"] = pos[:, 0], pos[:, 1]
+        out["vx"], out["vy"] = vel[:, 0], vel[:, 1]
+        out["ob"] = -1
+        for name in SAMPLE_DTYPE.names or ():
+            if SAMPLE_DTYPE[name] == np.float64 and name not in ("x", "y", "vx", "vy"):
+                out[name] = np.nan
+        out["d_op"], out["d_bp"], out["risk_sum"] = 0.0, 0.0, 0.0
+
+        # carry: last observation of each agent, and its last sample's counters
+        last_obs = np.r_[np.flatnonzero(first)[1:] - 1, n_obs - 1]
+        lc = all_code[last_obs]
+        self.has_carry[lc] = True
+        self.last_t[lc] = all_t[last_obs]
+        self.last[lc] = vals[last_obs]
+        self.carry_start[lc] = start[last_obs]
+        self.carry_gapseg[lc] = gapseg[last_obs]
+        if total:
+            last_s = np.r_[np.flatnonzero(sfirst)[1:] - 1, total - 1]
+            ls = scode[last_s]
+            self.s_gapseg[ls] = sgap[last_s]
+            self.s_pos[ls] = spos[last_s]
+            self.s_seg[ls] = seg[last_s]
+        return out
+
+    def open_segment(self, codes: np.ndarray, t_read: float) -> np.ndarray:
+        """The segment of each agent that may still get samples (-1 when all are closed)."""
+        codes = codes.astype(np.int64)
+        alive = (
+            self.has_carry[codes]
+            & (self.carry_gapseg[codes] == self.s_gapseg[codes])
+            & (self.last_t[codes] + self.max_gap * (1 + 1e-9) >= t_read)
+        )
+        return np.where(alive, self.s_seg[codes], -1)
+
+    def finish(self) -> None:
+        """Count carried observations that never produced a sample (isolated)."""
+        self.isolated += int(np.count_nonzero(self.has_carry & self.carry_start))
