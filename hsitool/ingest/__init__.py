@@ -1,5 +1,7 @@
 """Ingest: raw tracking logs (THÖR, THÖR-MAGNI, ATC, CSV) to common-schema MCAP, and back."""
 
+from hsitool.ingest.convert import FORMATS, convert
+from hsitool.ingest.goals import BUILTIN_GOALS, load_goals
 from hsitool.ingest.reader import (
     iter_frames,
     read_agents,
@@ -12,6 +14,8 @@ from hsitool.ingest.schema import GOAL_SCHEMA, SCHEMA_VERSION, TRACK_SCHEMA
 from hsitool.ingest.writer import Obstacle, SourceInfo, TrackWriter, WriteSummary
 
 __all__ = [
+    "BUILTIN_GOALS",
+    "FORMATS",
     "GOAL_SCHEMA",
     "SCHEMA_VERSION",
     "TRACK_SCHEMA",
@@ -19,7 +23,9 @@ __all__ = [
     "SourceInfo",
     "TrackWriter",
     "WriteSummary",
+    "convert",
     "iter_frames",
+    "load_goals",
     "read_agents",
     "read_goals",
     "read_metadata",

@@ -9,6 +9,7 @@ leaves nothing at the output path.
 
 from __future__ import annotations
 
+import functools
 import logging
 import os
 from collections import Counter
@@ -94,6 +95,9 @@ def _varint(value: int) -> bytes:
             return bytes(out)
 
 
+_varint_cached = functools.lru_cache(maxsize=1 << 16)(_varint)
+
+
 def _pointcloud_template() -> tuple[Any, bytes]:
     from foxglove_schemas_protobuf.PackedElementField_pb2 import PackedElementField
     from foxglove_schemas_protobuf.PointCloud_pb2 import PointCloud
@@ -127,21 +131,20 @@ class TrackWriter:
         obstacles: list[Obstacle] | None = None,
         chunk_size: int = 4 * 1024 * 1024,
         compression: str = "zstd",
+        compression_level: int = 1,
     ) -> None:
-        from mcap.writer import CompressionType, Writer
+        from hsitool import __version__
+        from hsitool.ingest.mcapfile import McapChunkWriter
 
         self.path = Path(path)
         self.source = source
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
         self._fh = open(self._tmp, "wb")  # noqa: SIM115 - closed in close()/abort()
-        comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4}.get(
-            compression, CompressionType.NONE
+        self._w = McapChunkWriter(
+            self._fh, chunk_size=chunk_size, compression=compression, level=compression_level,
+            profile="", library=f"hsitool {__version__}",
         )
-        from hsitool import __version__
-
-        self._w = Writer(self._fh, chunk_size=chunk_size, compression=comp)
-        self._w.start(profile="", library=f"hsitool {__version__}")
         pc_class, self._template = _pointcloud_template()
         msgs = custom_messages()
         self._agent_cls = msgs["AgentInfo"]
@@ -178,6 +181,8 @@ class TrackWriter:
         self._static_time = 0
         self._goals = goals
         self._obstacles = obstacles or []
+        self._sec_cache: dict[int, bytes] = {}
+        self._nsec_cache: dict[int, bytes] = {}
 
     # -- context manager -------------------------------------------------------------------
     def __enter__(self) -> TrackWriter:
@@ -195,6 +200,11 @@ class TrackWriter:
             self.abort()
 
     # -- counting --------------------------------------------------------------------------
+    @property
+    def rows_read(self) -> int:
+        """Source rows counted as read so far."""
+        return self._rows_read
+
     def count_read(self, rows: int) -> None:
         """Count source rows read (for the row accounting in the metadata)."""
         self._rows_read += rows
@@ -206,24 +216,37 @@ class TrackWriter:
 
     # -- writing ---------------------------------------------------------------------------
     def write_batch(self, batch: pa.RecordBatch | pa.Table) -> None:
-        """Append rows (columns t, agent_id, kind, x, y and optionally z, vx, vy, heading)."""
+        """Append rows (columns t, agent_id, kind, x, y and optionally z, vx, vy, heading).
+
+        ``agent_id`` may be a string or a dictionary-of-strings column (cheaper for converters
+        whose ids repeat). Rows must be in non-decreasing ``t``, also across batches.
+        """
         if isinstance(batch, pa.Table):
-            batch = batch.combine_chunks().to_batches()[0] if batch.num_rows else None
-            if batch is None:
+            if not batch.num_rows:
                 return
+            batch = batch.combine_chunks().to_batches()[0]
         if batch.num_rows == 0:
             return
         batch = _normalise(batch)
-        if self._pending is not None:
-            batch = pa.Table.from_batches([self._pending, batch]).combine_chunks().to_batches()[0]
-            self._pending = None
         t = batch.column("t").to_numpy()
-        if np.any(np.diff(t) < 0) or (self._last_t is not None and t[0] < self._last_t):
-            bad = int(np.argmax(np.diff(t) < 0)) if np.any(np.diff(t) < 0) else 0
+        if np.isnan(t).any():
+            raise IngestError(f"{self.source.source_file}: a row has no time (NaN)")
+        back = np.diff(t) < 0
+        if back.any() or (self._last_t is not None and t[0] < self._last_t):
+            bad = int(np.argmax(back)) + 1 if back.any() else 0
             raise IngestError(
                 f"{self.source.source_file}: time goes back at t={t[bad]!r} s "
                 "(rows must be in time order)"
             )
+        if self._pending is not None:
+            pending_t = float(self._pending.column("t")[0].as_py())
+            if t[0] > pending_t:  # the held-back time step is complete
+                self._write_frames(self._pending)
+            else:  # the time step continues in this batch: merge (plain string ids)
+                batch = _concat([self._pending, batch])
+                t = batch.column("t").to_numpy()
+            self._pending = None
+        self._last_t = float(t[-1])
         # hold back the last time step: it may continue in the next batch
         last = int(np.searchsorted(t, t[-1], side="left"))
         self._pending = batch.slice(last)
@@ -231,73 +254,99 @@ class TrackWriter:
             self._write_frames(batch.slice(0, last))
 
     def _agent_indices(self, batch: pa.RecordBatch) -> np.ndarray:
-        enc = pc.dictionary_encode(batch.column("agent_id"))
-        kinds = batch.column("kind").to_numpy(zero_copy_only=False)
-        codes = enc.indices.to_numpy()
-        local_to_global = np.empty(len(enc.dictionary), dtype=np.uint32)
-        first_rows = np.full(len(enc.dictionary), -1, dtype=np.int64)
+        col = batch.column("agent_id")
+        enc = col if pa.types.is_dictionary(col.type) else pc.dictionary_encode(col)
+        kind_col = batch.column("kind")
+        codes = enc.indices.to_numpy(zero_copy_only=False)
+        n_dict = len(enc.dictionary)
+        local_to_global = np.zeros(n_dict, dtype=np.uint32)
+        first_rows = np.full(n_dict, -1, dtype=np.int64)
         order = np.arange(len(codes))[::-1]
         first_rows[codes[order]] = order  # first occurrence of each local code
+        t_col = batch.column("t")
         for local, agent_id in enumerate(enc.dictionary.to_pylist()):
+            if first_rows[local] < 0:
+                continue
             idx = self._agents.get(agent_id)
             if idx is None:
-                kind = str(kinds[first_rows[local]])
+                kind = str(kind_col[int(first_rows[local])].as_py())
                 if kind not in AGENT_KINDS:
                     raise IngestError(f"agent {agent_id!r}: unknown kind {kind!r}")
                 idx = len(self._agent_kind)
                 self._agents[agent_id] = idx
                 self._agent_kind.append(kind)
-                t0 = int(round(float(batch.column("t")[first_rows[local]].as_py()) * 1e9))
+                t0 = _to_ns(float(t_col[int(first_rows[local])].as_py()))
                 msg = self._agent_cls(
                     index=idx, id=agent_id, kind=kind, source_name=_source_name(agent_id)
                 )
-                self._w.add_message(
-                    self._ch[AGENTS_TOPIC], log_time=t0, data=msg.SerializeToString(),
-                    publish_time=t0,
-                )
+                self._w.add_message(self._ch[AGENTS_TOPIC], t0, msg.SerializeToString())
             local_to_global[local] = idx
         return local_to_global[codes]
 
     def _write_frames(self, batch: pa.RecordBatch) -> None:
         t = batch.column("t").to_numpy()
+        if t[0] < 0:
+            raise IngestError(
+                f"{self.source.source_file}: negative time {t[0]!r} s (MCAP log times are "
+                "unsigned; shift the clock)"
+            )
         if self._t_start is None:
             self._t_start = float(t[0])
-            self._write_static(int(round(t[0] * 1e9)))
+            self._write_static(_to_ns(float(t[0])))
         agent = self._agent_indices(batch)
-        pts = np.empty(len(t), dtype=POINT_DTYPE)
-        for name in ("x", "y", "z", "vx", "vy", "heading"):
-            pts[name] = batch.column(name).to_numpy(zero_copy_only=False)
-        pts["agent"] = agent
         starts = np.flatnonzero(np.r_[True, t[1:] != t[:-1]])
+        ns = (np.round(t[starts] * 1e6).astype(np.int64) * 1000)
         frame_of_row = np.repeat(np.arange(len(starts)), np.diff(np.r_[starts, len(t)]))
-        order = np.lexsort((agent, frame_of_row))
-        pts = pts[order]
-        dup = np.r_[False, (frame_of_row[1:] == frame_of_row[:-1]) & (pts["agent"][1:] == pts["agent"][:-1])]
-        if dup.any():
-            self.count_dropped("duplicate_agent_at_time", int(dup.sum()))
-            keep = ~dup
-            pts = pts[keep]
-            frame_of_row = frame_of_row[keep]
-            starts = np.flatnonzero(np.r_[True, frame_of_row[1:] != frame_of_row[:-1]])
+        key = frame_of_row.astype(np.int64) << 32 | agent.astype(np.int64)
+        order: np.ndarray | None = None
+        keep: np.ndarray | None = None
+        if len(key) > 1 and not bool((key[1:] > key[:-1]).all()):
+            # canonical order inside a time step (by agent index), duplicates dropped
+            order = np.argsort(key, kind="stable")
+            key = key[order]
+            dup = np.r_[False, key[1:] == key[:-1]]
+            if dup.any():
+                self.count_dropped("duplicate_agent_at_time", int(dup.sum()))
+                keep = ~dup
+                order = order[keep]
+                key = key[keep]
+        pts = np.zeros(len(key), dtype=POINT_DTYPE)  # zeroed padding: reproducible bytes
+        for name in ("x", "y", "z", "vx", "vy", "heading"):
+            col = batch.column(name).to_numpy(zero_copy_only=False)
+            pts[name] = col if order is None else col[order]
+        pts["agent"] = agent if order is None else agent[order]
+        frame_sorted = key >> 32
+        starts = np.flatnonzero(np.r_[True, frame_sorted[1:] != frame_sorted[:-1]])
         ends = np.r_[starts[1:], len(pts)]
-        ns = np.round(t[np.r_[np.flatnonzero(np.r_[True, t[1:] != t[:-1]])]] * 1e9).astype(np.int64)
-        raw = pts.tobytes()
+        raw = memoryview(pts.tobytes())
         stride = POINT_DTYPE.itemsize
         template = self._template
         add = self._w.add_message
         chan = self._ch[TRACKS_TOPIC]
-        for k in range(len(starts)):
-            stamp = int(ns[k])
+        sec_cache, nsec_cache = self._sec_cache, self._nsec_cache
+        if len(nsec_cache) > 200_000:
+            nsec_cache.clear()
+        if len(sec_cache) > 200_000:
+            sec_cache.clear()
+        join = b"".join
+        vlen = _varint_cached
+        for stamp, s0, s1 in zip(ns.tolist(), starts.tolist(), ends.tolist(), strict=True):
             sec, nsec = divmod(stamp, 1_000_000_000)
-            ts = b"\x08" + _varint(sec & 0xFFFFFFFFFFFFFFFF) + (b"\x10" + _varint(nsec) if nsec else b"")
-            data = raw[starts[k] * stride : ends[k] * stride]
-            payload = b"".join(
-                (template, b"\x0a", _varint(len(ts)), ts, b"\x32", _varint(len(data)), data)
+            ts = sec_cache.get(sec)
+            if ts is None:
+                ts = sec_cache[sec] = b"\x08" + _varint(sec)
+            if nsec:
+                nv = nsec_cache.get(nsec)
+                if nv is None:
+                    nv = nsec_cache[nsec] = b"\x10" + _varint(nsec)
+                ts = ts + nv
+            data = raw[s0 * stride : s1 * stride]
+            add(
+                chan, stamp,
+                join((template, b"\x0a", vlen(len(ts)), ts, b"\x32", vlen(len(data)), data)),
             )
-            add(chan, log_time=stamp, data=payload, publish_time=stamp)
         self._frames += len(starts)
         self._rows_written += len(pts)
-        self._last_t = float(t[-1])
 
     def _write_static(self, stamp: int) -> None:
         msgs = custom_messages()
@@ -306,19 +355,13 @@ class TrackWriter:
                 m = msgs["Goal"](
                     id=str(row["goal_id"]), x=row["x"], y=row["y"], radius=row["radius"]
                 )
-                self._w.add_message(
-                    self._ch[GOALS_TOPIC], log_time=stamp, data=m.SerializeToString(),
-                    publish_time=stamp,
-                )
+                self._w.add_message(self._ch[GOALS_TOPIC], stamp, m.SerializeToString())
                 self._goal_rows += 1
         for ob in self._obstacles:
             m = msgs["StaticObstacle"](
                 id=ob.obstacle_id, xs=list(ob.xs), ys=list(ob.ys), radius=ob.radius
             )
-            self._w.add_message(
-                self._ch[OBSTACLES_TOPIC], log_time=stamp, data=m.SerializeToString(),
-                publish_time=stamp,
-            )
+            self._w.add_message(self._ch[OBSTACLES_TOPIC], stamp, m.SerializeToString())
 
     # -- finishing -------------------------------------------------------------------------
     def close(self) -> WriteSummary:
@@ -355,6 +398,8 @@ class TrackWriter:
             meta["converter_version"] = __version__
             self._w.add_metadata(METADATA_NAME, meta)
             self._w.finish()
+            self._fh.flush()
+            os.fsync(self._fh.fileno())
             self._fh.close()
             os.replace(self._tmp, self.path)
         except BaseException:
@@ -384,6 +429,7 @@ class TrackWriter:
             return
         self._closed = True
         try:
+            self._w.abort()
             self._fh.close()
         finally:
             if self._tmp.exists():
@@ -394,8 +440,26 @@ def _source_name(agent_id: str) -> str:
     return agent_id.rsplit("/", 1)[-1]
 
 
+def _to_ns(t: float) -> int:
+    """Seconds to integer nanoseconds, rounded to the microsecond (exact for unix times)."""
+    return int(round(t * 1e6)) * 1000
+
+
+def _concat(batches: list[pa.RecordBatch]) -> pa.RecordBatch:
+    """Concatenate batches, decoding dictionary ids to plain strings first."""
+    plain = []
+    for b in batches:
+        col = b.column("agent_id")
+        if pa.types.is_dictionary(col.type):
+            b = b.set_column(
+                b.schema.get_field_index("agent_id"), "agent_id", col.cast(pa.string())
+            )
+        plain.append(b)
+    return pa.Table.from_batches(plain).combine_chunks().to_batches()[0]
+
+
 def _normalise(batch: pa.RecordBatch) -> pa.RecordBatch:
-    """Cast to the track schema, fill optional columns with NaN, drop rows without a position."""
+    """Cast to the track schema (ids may stay dictionary-encoded), fill optional columns."""
     n = batch.num_rows
     cols: dict[str, pa.Array] = {}
     names = set(batch.schema.names)
@@ -404,12 +468,17 @@ def _normalise(batch: pa.RecordBatch) -> pa.RecordBatch:
             raise IngestError(f"track batch lacks column {req!r}")
     for name in ("t", "x", "y", "z", "vx", "vy", "heading"):
         if name in names:
-            cols[name] = pc.cast(batch.column(name), pa.float64())
+            col = batch.column(name)
+            cols[name] = col if col.type == pa.float64() else pc.cast(col, pa.float64())
         else:
             cols[name] = pa.array(np.zeros(n) if name == "z" else np.full(n, np.nan))
-    cols["agent_id"] = pc.cast(batch.column("agent_id"), pa.string())
-    cols["kind"] = pc.cast(batch.column("kind"), pa.string())
-    out = pa.RecordBatch.from_pydict(
-        {k: cols[k] for k in ("t", "agent_id", "kind", "x", "y", "z", "vx", "vy", "heading")}
-    )
-    return out
+    for name in ("agent_id", "kind"):
+        col = batch.column(name)
+        if pa.types.is_dictionary(col.type) and pa.types.is_string(col.type.value_type):
+            cols[name] = col
+        elif col.type != pa.string():
+            cols[name] = pc.cast(col, pa.string())
+        else:
+            cols[name] = col
+    order = ("t", "agent_id", "kind", "x", "y", "z", "vx", "vy", "heading")
+    return pa.RecordBatch.from_arrays([cols[k] for k in order], names=list(order))

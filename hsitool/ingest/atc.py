@@ -1,0 +1,112 @@
+"""ATC shopping-centre tracks (Brščić et al. 2013): ``atc-YYYYMMDD.csv`` to common-schema MCAP.
+
+The files have no header and 8 columns: time (unix s, ms decimals), person id, x, y, z [mm],
+velocity [mm/s], angle of motion [rad], facing angle [rad]. One day is ~26 M rows, so the file is
+streamed in bounded blocks. Velocity becomes ``vx, vy = v cos(motion), v sin(motion)`` in m/s,
+``heading`` is the facing angle. Person ids reset daily: ids are ``atc/<YYYYMMDD>/<id>``.
+"""
+
+from __future__ import annotations
+
+import re
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+
+from hsitool.errors import InputError
+from hsitool.ingest.common import (
+    ConvertContext,
+    blocks_with_bad,
+    drop_null_rows,
+    namespaced_ids,
+)
+from hsitool.ingest.textio import check_on_bad, iter_blocks, time_order_mask
+from hsitool.ingest.writer import SourceInfo, TrackWriter, WriteSummary
+
+__all__ = ["ATC_COLUMNS", "atc_run_name", "convert_atc"]
+
+ATC_COLUMNS = ("time", "person_id", "x", "y", "z", "velocity", "motion_angle", "facing_angle")
+_TYPES: dict[str, pa.DataType] = {
+    name: (pa.int64() if name == "person_id" else pa.float64()) for name in ATC_COLUMNS
+}
+
+
+def atc_run_name(path: Path) -> str:
+    """The recording date ``YYYYMMDD`` from a file name such as ``atc-20121114.csv``."""
+    m = re.search(r"(\d{8})", path.stem)
+    return m.group(1) if m else path.stem
+
+
+def convert_atc(
+    src: Path, out: Path, ctx: ConvertContext, *, dataset: str = "atc", run: str | None = None
+) -> WriteSummary:
+    """Stream an ATC day file into an MCAP log at ``out``."""
+    run = run or atc_run_name(src)
+    source = SourceInfo(
+        dataset=dataset,
+        source_file=src.name,
+        converter="atc",
+        run=run,
+        frame_rate_hz=None,
+        conversions="; ".join(
+            [
+                "x, y, z: mm -> m (x 0.001)",
+                "velocity: mm/s -> m/s; vx, vy = v cos(motion_angle), v sin(motion_angle)",
+                "heading = facing_angle (rad)",
+                f"agent_id = {dataset}/{run}/<person id>",
+                *ctx.conversions,
+            ]
+        ),
+        extra={"time": "unix seconds (UTC)"},
+    )
+    check_on_bad(ctx.on_bad)
+    last_t: float | None = None
+    bad: Counter[str] = Counter()
+    with TrackWriter(out, source, goals=ctx.goals) as writer:
+        blocks = iter_blocks(
+            src, names=ATC_COLUMNS, types=_TYPES, include=ATC_COLUMNS, delimiter=",",
+            start_offset=0, first_line=1, on_bad=ctx.on_bad, block_bytes=ctx.block_bytes,
+            advance=ctx.advance,
+        )
+        for block in blocks_with_bad(blocks, writer):
+            table = block.table
+            if table.num_rows == 0:
+                continue
+            n_read = table.num_rows
+            table = drop_null_rows(block, table, list(ATC_COLUMNS), ctx.on_bad, bad)
+            t = table.column("time").to_numpy()
+            keep, last_t = time_order_mask(block, t, last_t, ctx.on_bad, "time")
+            if keep is not None:
+                bad["time_goes_back"] += int((~keep).sum())
+                table = table.filter(pa.array(keep))
+            writer.count_read(n_read)
+            for reason, n in bad.items():
+                writer.count_dropped(reason, n)
+            bad.clear()
+            writer.write_batch(_to_tracks(table, dataset, run))
+        if writer.rows_read == 0:
+            raise InputError(src, "empty file: no data rows", line=1)
+    return writer.summary
+
+
+def _to_tracks(table: pa.Table, dataset: str, run: str) -> pa.RecordBatch:
+    """ATC columns (mm, mm/s) to the track schema (m, m/s, rad)."""
+    n = table.num_rows
+    speed = table.column("velocity").to_numpy() * 0.001
+    motion = table.column("motion_angle").to_numpy()
+    return pa.RecordBatch.from_pydict(
+        {
+            "t": table.column("time").combine_chunks(),
+            "agent_id": namespaced_ids(dataset, run, table.column("person_id")),
+            "kind": pa.repeat("human", n),
+            "x": pa.array(table.column("x").to_numpy() * 0.001),
+            "y": pa.array(table.column("y").to_numpy() * 0.001),
+            "z": pa.array(table.column("z").to_numpy() * 0.001),
+            "vx": pa.array(speed * np.cos(motion)),
+            "vy": pa.array(speed * np.sin(motion)),
+            "heading": pc.cast(table.column("facing_angle"), pa.float64()).combine_chunks(),
+        }
+    )

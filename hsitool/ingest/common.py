@@ -1,0 +1,150 @@
+"""Helpers shared by the converters: id namespacing, kinds, units, header lines, row accounting."""
+
+from __future__ import annotations
+
+import re
+from collections import Counter
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+
+from hsitool.errors import InputError
+from hsitool.ingest.textio import Block
+from hsitool.ingest.writer import TrackWriter
+
+__all__ = [
+    "UNIT_SCALE",
+    "Advance",
+    "ConvertContext",
+    "drop_null_rows",
+    "id_part",
+    "kind_from_role",
+    "namespaced_ids",
+    "read_header_lines",
+    "unit_scale",
+]
+
+#: Metres per source unit.
+UNIT_SCALE = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+
+Advance = Callable[[int], None]
+
+
+@dataclass
+class ConvertContext:
+    """What every converter receives besides its own options."""
+
+    goals: pa.Table | None = None
+    on_bad: str = "error"
+    block_bytes: int = 16 * 1024 * 1024
+    advance: Advance | None = None
+    conversions: list[str] = field(default_factory=list)
+
+
+def unit_scale(units: str) -> float:
+    """Metres per unit for ``m``, ``cm`` or ``mm``."""
+    try:
+        return UNIT_SCALE[units]
+    except KeyError:
+        raise InputError("--units", f"unknown unit {units!r} (choose m, cm or mm)") from None
+
+
+def id_part(text: str) -> str:
+    """Make ``text`` safe as one part of a ``dataset/run/name`` id (no slashes, no blanks)."""
+    cleaned = re.sub(r"[/\s]+", "_", text.strip())
+    return cleaned or "_"
+
+
+def namespaced_ids(dataset: str, run: str, names: pa.Array | pa.ChunkedArray) -> pa.Array:
+    """``<dataset>/<run>/<name>`` for every name, as a dictionary array (ids repeat a lot)."""
+    prefix = f"{id_part(dataset)}/{id_part(run)}/"
+    if isinstance(names, pa.ChunkedArray):
+        names = names.combine_chunks()
+    enc = names if pa.types.is_dictionary(names.type) else pc.dictionary_encode(names)
+    values = pc.binary_join_element_wise(prefix, pc.cast(enc.dictionary, pa.string()), "")
+    return pa.DictionaryArray.from_arrays(enc.indices, values)
+
+
+def kind_from_role(name: str, role: str = "") -> str:
+    """Agent kind from a body name and an optional role (THÖR, THÖR-MAGNI, CSV kind columns)."""
+    text_role = role.strip().lower()
+    if text_role in ("human", "robot", "object"):
+        return text_role
+    lname = name.lower()
+    if "robot" in lname or "robot" in text_role or lname.startswith("citi"):
+        return "robot"
+    if re.fullmatch(r"lo\d*", lname) or text_role in ("lo", "object", "static", "obstacle"):
+        return "object"
+    return "human"
+
+
+def read_header_lines(
+    path: Path, *, until: Callable[[str], bool], max_lines: int, what: str
+) -> tuple[list[str], str, int]:
+    """Read text lines until ``until(line)``: (lines before it, that line, byte offset after).
+
+    Raises :class:`InputError` for an empty file or when no such line appears in ``max_lines``.
+    """
+    lines: list[str] = []
+    offset = 0
+    with open(path, "rb") as fh:
+        for number in range(1, max_lines + 1):
+            raw = fh.readline()
+            if not raw:
+                if number == 1:
+                    raise InputError(path, "empty file", line=1)
+                raise InputError(path, f"file ends inside the header ({what})", line=number)
+            offset += len(raw)
+            try:
+                text = raw.decode("utf-8-sig" if number == 1 else "utf-8").rstrip("\r\n")
+            except UnicodeDecodeError:
+                raise InputError(path, "not UTF-8 text", line=number) from None
+            if until(text):
+                return lines, text, offset
+            lines.append(text)
+    raise InputError(path, f"wrong header: no {what} in the first {max_lines} lines", line=1)
+
+
+def drop_null_rows(
+    block: Block, table: pa.Table, columns: list[str], on_bad: str, bad: Counter[str]
+) -> pa.Table:
+    """Rows with a null in a required column: an error naming the line, or dropped and counted."""
+    mask = None
+    first_col = ""
+    for name in columns:
+        col = table.column(name)
+        if col.null_count:
+            nulls = col.is_null()
+            if mask is None:
+                first_col = name
+                mask = nulls
+            else:
+                mask = pc.or_(mask, nulls)
+    if mask is None:
+        return table
+    arr = np.asarray(mask.to_numpy(zero_copy_only=False), dtype=bool)
+    if on_bad == "error":
+        row = int(np.argmax(arr))
+        field_name = next(c for c in columns if table.column(c)[row].as_py() is None) or first_col
+        raise InputError(block.path, "missing value", line=block.line_of_row(row), field=field_name)
+    bad["missing_value"] += int(arr.sum())
+    return table.filter(pa.array(~arr))
+
+
+def flush_bad(writer: TrackWriter, bad: Counter[str], per_line: int = 1) -> None:
+    """Count skipped lines (``per_line`` states each) as read and dropped by reason."""
+    for reason, n in bad.items():
+        writer.count_read(n * per_line)
+        writer.count_dropped(reason, n * per_line)
+    bad.clear()
+
+
+def blocks_with_bad(blocks: Iterator[Block], writer: TrackWriter, per_line: int = 1) -> Iterator[Block]:
+    """Pass blocks through, accounting the lines the block reader skipped."""
+    for block in blocks:
+        flush_bad(writer, block.bad, per_line)
+        yield block

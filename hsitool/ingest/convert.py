@@ -1,0 +1,101 @@
+"""``convert``: one entry point over the format converters (THÖR, THÖR-MAGNI, ATC, CSV)."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any
+
+from hsitool.errors import IngestError, InputError
+from hsitool.ingest.common import ConvertContext
+from hsitool.ingest.textio import DEFAULT_BLOCK_BYTES, check_on_bad
+from hsitool.ingest.writer import WriteSummary
+
+__all__ = ["FORMATS", "convert"]
+
+log = logging.getLogger(__name__)
+
+FORMATS = ("thor", "thor-magni", "atc", "csv")
+
+_CSV_COLUMNS = ("time", "id", "x", "y", "z", "vx", "vy", "heading", "kind_col")
+_ALLOWED: dict[str, set[str]] = {
+    "thor": {"keep_bodies", "dataset", "run"},
+    "thor-magni": {"dataset", "run"},
+    "atc": {"dataset", "run"},
+    "csv": {
+        *_CSV_COLUMNS, "units", "sep", "time_scale", "header", "dataset", "run", "kind", "sort",
+        "sort_run_rows",
+    },
+}
+
+
+def convert(
+    src: str | Path,
+    out: str | Path,
+    *,
+    fmt: str,
+    goals: str | Path | None = None,
+    on_bad: str = "error",
+    **fmt_options: Any,
+) -> WriteSummary:
+    """Convert a raw log ``src`` of format ``fmt`` into a common-schema MCAP file ``out``.
+
+    ``goals``: a goals CSV (id,x,y,radius) or a built-in set (``thor-exp1``, ``atc``), stored in
+    the log; ``goals_units`` (m, cm, mm) applies to a CSV. ``on_bad``: ``error`` (the first bad
+    line raises :class:`~hsitool.errors.InputError`) or ``skip`` (bad lines are dropped and
+    counted by reason). ``block_bytes`` sets the read block size (the output does not depend on
+    it). Format options: thor ``keep_bodies``; csv ``time, id, x, y`` (names or 0-based
+    indices), ``z, vx, vy, heading, kind_col, units, sep, time_scale, header, kind, sort``; all
+    take ``dataset`` and ``run`` for the id namespace. The output is written atomically.
+    """
+    from hsitool.ingest.goals import load_goals
+    from hsitool.progress import progress
+
+    src, out = Path(src), Path(out)
+    if fmt not in FORMATS:
+        raise IngestError(f"unknown format {fmt!r} (choose {', '.join(FORMATS)})")
+    check_on_bad(on_bad)
+    if not src.is_file():
+        raise InputError(src, "no such file")
+    goals_units = str(fmt_options.pop("goals_units", "m"))
+    block_bytes = int(fmt_options.pop("block_bytes", DEFAULT_BLOCK_BYTES))
+    unknown = set(fmt_options) - _ALLOWED[fmt]
+    if unknown:
+        raise IngestError(f"options not valid for format {fmt!r}: {', '.join(sorted(unknown))}")
+    opts = {k: v for k, v in fmt_options.items() if v is not None}
+    ctx = ConvertContext(on_bad=on_bad, block_bytes=block_bytes)
+    if goals is not None:
+        ctx.goals = load_goals(goals, units=goals_units)
+        ctx.conversions.append(f"goals: {Path(str(goals)).name} ({goals_units} -> m)")
+    if src.resolve() == out.resolve():
+        raise IngestError(f"{out}: output would overwrite the input")
+    with progress(f"ingest {src.name}", total=src.stat().st_size) as bar:
+        ctx.advance = bar.advance
+        summary = _dispatch(src, out, fmt, ctx, opts)
+    return summary
+
+
+def _dispatch(
+    src: Path, out: Path, fmt: str, ctx: ConvertContext, opts: dict[str, Any]
+) -> WriteSummary:
+    if fmt == "thor":
+        from hsitool.ingest.thor import convert_thor
+
+        return convert_thor(src, out, ctx, **opts)
+    if fmt == "thor-magni":
+        from hsitool.ingest.magni import convert_magni
+
+        return convert_magni(src, out, ctx, **opts)
+    if fmt == "atc":
+        from hsitool.ingest.atc import convert_atc
+
+        return convert_atc(src, out, ctx, **opts)
+    from hsitool.ingest.csvtracks import CsvColumns, convert_csv
+
+    missing = [c for c in ("time", "id", "x", "y") if c not in opts]
+    if missing:
+        raise IngestError("csv format needs column options: " + ", ".join(f"--{m}" for m in missing))
+    cols = CsvColumns(
+        **{("kind" if c == "kind_col" else c): opts.pop(c) for c in _CSV_COLUMNS if c in opts}
+    )
+    return convert_csv(src, out, ctx, columns=cols, **opts)

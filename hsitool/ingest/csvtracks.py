@@ -1,0 +1,239 @@
+"""Generic long-format track files (one row per agent-sample) to common-schema MCAP.
+
+Columns are named (``--time Time``) or given as 0-based indices (``--time 0``); a header line is
+detected (a first line that is not all numbers) unless forced. ``sep`` is one character, ``tab``
+or ``whitespace`` (runs of blanks, as in ETH/UCY ``obsmat.txt``: frame, ped, x, z, y, vx, vz, vy,
+no header). Positions and velocities are scaled from ``units`` to metres, time by ``time_scale``
+(frame numbers at 25 fps: 0.04). Ids become ``<dataset>/<run>/<id>`` (numeric ids written as
+integers: ``1.0000000e+00`` -> ``1``). Rows must be in time order, or pass ``sort=True`` for a
+bounded-memory external sort.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+
+from hsitool.errors import InputError
+from hsitool.ingest.common import (
+    ConvertContext,
+    blocks_with_bad,
+    drop_null_rows,
+    kind_from_role,
+    namespaced_ids,
+    read_header_lines,
+    unit_scale,
+)
+from hsitool.ingest.sortspill import ExternalSorter
+from hsitool.ingest.textio import WHITESPACE, check_on_bad, iter_blocks, time_order_mask
+from hsitool.ingest.writer import SourceInfo, TrackWriter, WriteSummary
+
+__all__ = ["CsvColumns", "convert_csv"]
+
+_NUMERIC_ID = r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$"
+_OPTIONAL = ("z", "vx", "vy", "heading")
+
+
+@dataclass(frozen=True)
+class CsvColumns:
+    """Column specs: a name or a 0-based index (as text or int); optional ones may be None."""
+
+    time: str | int
+    id: str | int
+    x: str | int
+    y: str | int
+    z: str | int | None = None
+    vx: str | int | None = None
+    vy: str | int | None = None
+    heading: str | int | None = None
+    kind: str | int | None = None
+
+
+def _sep(sep: str) -> str:
+    if sep in ("tab", "\\t", "\t"):
+        return "\t"
+    if sep in ("whitespace", "space", "ws"):
+        return WHITESPACE
+    if len(sep) != 1:
+        raise InputError("--sep", f"separator must be one character, 'tab' or 'whitespace': {sep!r}")
+    return sep
+
+
+def _split(text: str, sep: str) -> list[str]:
+    return text.split() if sep == WHITESPACE else [f.strip().strip('"') for f in text.split(sep)]
+
+
+def _is_num(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _resolve(src: Path, spec: str | int, names: list[str], role: str, has_header: bool) -> str:
+    if isinstance(spec, int) or (isinstance(spec, str) and spec.isdigit() and spec not in names):
+        idx = int(spec)
+        if not 0 <= idx < len(names):
+            raise InputError(src, f"column index {idx} out of range (the file has {len(names)})",
+                             line=1, field=role)
+        return names[idx]
+    if spec not in names:
+        where = "header" if has_header else "file (no header: give 0-based indices)"
+        raise InputError(src, f"missing column {spec!r} in the {where}", line=1, field=role)
+    return spec
+
+
+def _normalise_ids(ids: pa.Array) -> pa.Array:
+    """Numeric ids with an integral value become integer text; other ids stay as they are."""
+    ids = pc.utf8_trim_whitespace(pc.cast(ids, pa.string()))
+    numeric = pc.match_substring_regex(ids, _NUMERIC_ID)
+    if not pc.any(numeric).as_py():
+        return ids
+    mask = numeric.to_numpy(zero_copy_only=False)
+    vals = np.zeros(len(ids))
+    vals[mask] = pc.cast(ids.filter(numeric), pa.float64()).to_numpy()
+    integral = mask & (vals == np.round(vals)) & (np.abs(vals) < 2**53)
+    if not integral.any():
+        return ids
+    as_int = pc.cast(pa.array(np.where(integral, vals, 0).astype(np.int64)), pa.string())
+    return pc.if_else(pa.array(integral), as_int, ids)
+
+
+def convert_csv(
+    src: Path, out: Path, ctx: ConvertContext, *, columns: CsvColumns, units: str = "m",
+    sep: str = ",", time_scale: float = 1.0, header: bool | None = None, dataset: str = "csv",
+    run: str | None = None, kind: str = "human", sort: bool = False,
+    sort_run_rows: int = 1_000_000,
+) -> WriteSummary:
+    """Stream a long-format track file into an MCAP log."""
+    check_on_bad(ctx.on_bad)
+    scale = unit_scale(units)
+    delim = _sep(sep)
+    if kind not in ("human", "robot", "object"):
+        raise InputError("--kind", f"unknown kind {kind!r} (human, robot or object)")
+    _skipped, first, _off = read_header_lines(
+        src, until=lambda s: bool(s.strip()), max_lines=1_000, what="non-empty line"
+    )
+    fields = _split(first, delim)
+    if header is None:
+        header = not all(_is_num(f) for f in fields)
+    first_line_no = len(_skipped) + 1
+    if header:
+        names = [f or f"_empty_{i}" for i, f in enumerate(fields)]
+        if len(set(names)) != len(names):
+            raise InputError(src, "duplicate column names in the header", line=first_line_no)
+        offset = _off
+        data_line = first_line_no + 1
+    else:
+        names = [f"column_{i}" for i in range(len(fields))]
+        offset = _line_start(src, first_line_no)
+        data_line = first_line_no
+    spec = {
+        "t": columns.time, "agent_id": columns.id, "x": columns.x, "y": columns.y,
+        "z": columns.z, "vx": columns.vx, "vy": columns.vy, "heading": columns.heading,
+        "kind": columns.kind,
+    }
+    role_of_opt = {"t": "time", "agent_id": "id", "kind": "kind-col"}
+    col: dict[str, str] = {
+        role: _resolve(src, s, names, role_of_opt.get(role, role), header)
+        for role, s in spec.items() if s is not None
+    }
+    types: dict[str, pa.DataType] = {}
+    for role, name in col.items():
+        types[name] = pa.string() if role in ("agent_id", "kind") else pa.float64()
+    if col["agent_id"] in (col["t"], col["x"], col["y"]):
+        types[col["agent_id"]] = pa.string()
+    include = list(dict.fromkeys(col.values()))
+    run = run or src.stem
+    conv = [
+        f"time: source x {time_scale!r} -> s",
+        f"positions and velocities: {units} -> m (x {scale!r})",
+        f"agent_id = {dataset}/{run}/<{col['agent_id']}>",
+        "columns: " + ", ".join(f"{k}={v}" for k, v in col.items()),
+    ]
+    if sort:
+        conv.append("rows sorted by (t, agent_id, source order)")
+    source = SourceInfo(
+        dataset=dataset, source_file=src.name, converter="csv", run=run,
+        conversions="; ".join([*conv, *ctx.conversions]),
+    )
+    last_t: float | None = None
+    bad: Counter[str] = Counter()
+    required = [col[r] for r in ("t", "agent_id", "x", "y")]
+    with TrackWriter(out, source, goals=ctx.goals) as writer:
+        sorter = ExternalSorter(out.parent, sort_run_rows) if sort else None
+        try:
+            blocks = iter_blocks(
+                src, names=names, types=types, include=include, delimiter=delim,
+                start_offset=offset, first_line=data_line, on_bad=ctx.on_bad,
+                block_bytes=ctx.block_bytes, advance=ctx.advance,
+            )
+            for block in blocks_with_bad(blocks, writer):
+                table = block.table
+                if table.num_rows == 0:
+                    continue
+                n_read = table.num_rows
+                table = drop_null_rows(block, table, required, ctx.on_bad, bad)
+                t = table.column(col["t"]).to_numpy() * time_scale
+                if sorter is None:
+                    keep, last_t = time_order_mask(block, t, last_t, ctx.on_bad, col["t"])
+                    if keep is not None:
+                        bad["time_goes_back"] += int((~keep).sum())
+                        table = table.filter(pa.array(keep))
+                        t = t[keep]
+                writer.count_read(n_read)
+                for reason, k in bad.items():
+                    writer.count_dropped(reason, k)
+                bad.clear()
+                batch = _to_tracks(table, t, col, scale, dataset, run, kind)
+                if sorter is None:
+                    writer.write_batch(batch)
+                else:
+                    sorter.add(batch)
+            if sorter is not None:
+                for batch in sorter.sorted_batches():
+                    writer.write_batch(batch)
+        finally:
+            if sorter is not None:
+                sorter.close()
+        if writer.rows_read == 0:
+            raise InputError(src, "no data rows", line=data_line)
+    return writer.summary
+
+
+def _line_start(src: Path, line_no: int) -> int:
+    offset = 0
+    with open(src, "rb") as fh:
+        for _ in range(line_no - 1):
+            offset += len(fh.readline())
+    return offset
+
+
+def _to_tracks(
+    table: pa.Table, t: np.ndarray, col: dict[str, str], scale: float, dataset: str, run: str,
+    kind: str,
+) -> pa.RecordBatch:
+    n = table.num_rows
+    out: dict[str, pa.Array] = {
+        "t": pa.array(t),
+        "agent_id": namespaced_ids(dataset, run, _normalise_ids(table.column(col["agent_id"]))),
+    }
+    if "kind" in col:
+        roles = table.column(col["kind"]).combine_chunks()
+        enc = pc.dictionary_encode(roles)
+        mapped = pa.array([kind_from_role("", str(r)) for r in enc.dictionary.to_pylist()])
+        out["kind"] = mapped.take(enc.indices)
+    else:
+        out["kind"] = pa.repeat(kind, n)
+    for role in ("x", "y", *_OPTIONAL):
+        if role in col:
+            vals = table.column(col[role]).to_numpy(zero_copy_only=False).astype(np.float64)
+            out[role] = pa.array(vals if role == "heading" else vals * scale)
+    return pa.RecordBatch.from_pydict(out)
+

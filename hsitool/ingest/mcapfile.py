@@ -1,0 +1,273 @@
+"""A lean chunked MCAP writer for the ingest hot path.
+
+It writes the same records as ``mcap.writer.Writer`` (header, schemas, channels, compressed
+chunks with message indexes, metadata, and a summary with schemas, channels, statistics, chunk
+and metadata indexes and summary offsets), but appends messages to a chunk as raw bytes with one
+``struct.pack`` per message, and compresses a finished chunk in a background thread while the
+next one is built. On a 1 M-row ATC file this is several times faster than ``Writer.add_message``
+(which builds a record object and writes it field by field). Structural records reuse
+``mcap.records`` so their encoding stays the library's.
+"""
+
+from __future__ import annotations
+
+import struct
+import zlib
+from collections import defaultdict
+from concurrent.futures import Future, ThreadPoolExecutor
+from typing import IO, Any
+
+import numpy as np
+
+__all__ = ["McapChunkWriter"]
+
+_MAGIC = bytes([137, 77, 67, 65, 80, 48, 13, 10])
+_MSG_HEADER = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log, publish
+_MSG_FIXED = 2 + 4 + 8 + 8
+_OP_MESSAGE = 0x05
+_OP_CHUNK = 0x06
+_OP_MESSAGE_INDEX = 0x07
+
+
+def _compress(data: bytes, compression: str, level: int) -> tuple[bytes, int]:
+    crc = zlib.crc32(data)
+    if compression == "zstd":
+        import zstandard
+
+        return zstandard.ZstdCompressor(level=level).compress(data), crc
+    if compression == "lz4":
+        import lz4.frame
+
+        return bytes(lz4.frame.compress(data)), crc
+    return data, crc
+
+
+class McapChunkWriter:
+    """Write an indexed, chunked MCAP stream.
+
+    ``add_message`` appends one message; the caller must give non-decreasing log times per
+    channel for the message index to be sorted (the track writer does). ``finish`` writes the
+    summary and footer; the stream is not closed.
+    """
+
+    def __init__(
+        self,
+        stream: IO[bytes],
+        *,
+        chunk_size: int = 4 * 1024 * 1024,
+        compression: str = "zstd",
+        level: int = 3,
+        profile: str = "",
+        library: str = "",
+    ) -> None:
+        from mcap.data_stream import RecordBuilder
+        from mcap.records import Header
+
+        self._stream = stream
+        self._chunk_size = chunk_size
+        self._compression = compression if compression in ("zstd", "lz4") else ""
+        self._level = level
+        self._builder = RecordBuilder()
+        self._schemas: list[Any] = []
+        self._channels: list[Any] = []
+        self._chunk_indexes: list[Any] = []
+        self._metadata_indexes: list[Any] = []
+        self._channel_counts: defaultdict[int, int] = defaultdict(int)
+        self._message_count = 0
+        self._start_time: int | None = None
+        self._end_time = 0
+        self._parts: list[bytes] = []
+        self._size = 0
+        self._index: defaultdict[int, list[int]] = defaultdict(list)
+        self._chunk_start: int | None = None
+        self._chunk_end = 0
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="mcap-compress")
+        self._pending: tuple[Future[tuple[bytes, int]], dict[str, Any]] | None = None
+        stream.write(_MAGIC)
+        Header(profile=profile, library=library).write(self._builder)
+        self._flush_builder()
+
+    # -- registration ----------------------------------------------------------------------
+    def register_schema(self, name: str, encoding: str, data: bytes) -> int:
+        from mcap.records import Schema
+
+        schema = Schema(id=len(self._schemas) + 1, name=name, encoding=encoding, data=data)
+        self._schemas.append(schema)
+        schema.write(self._builder)
+        self._flush_builder()
+        return int(schema.id)
+
+    def register_channel(
+        self, topic: str, message_encoding: str, schema_id: int, metadata: dict[str, str]
+    ) -> int:
+        from mcap.records import Channel
+
+        channel = Channel(
+            id=len(self._channels) + 1, topic=topic, message_encoding=message_encoding,
+            schema_id=schema_id, metadata=metadata,
+        )
+        self._channels.append(channel)
+        channel.write(self._builder)
+        self._flush_builder()
+        return int(channel.id)
+
+    # -- messages --------------------------------------------------------------------------
+    def add_message(self, channel_id: int, log_time: int, data: bytes) -> None:
+        """Append one message (publish time = log time)."""
+        if self._chunk_start is None:
+            self._chunk_start = log_time
+        elif log_time < self._chunk_start:
+            self._chunk_start = log_time
+        if log_time > self._chunk_end:
+            self._chunk_end = log_time
+        index = self._index[channel_id]
+        index.append(log_time)
+        index.append(self._size)
+        self._parts.append(
+            _MSG_HEADER.pack(_OP_MESSAGE, _MSG_FIXED + len(data), channel_id, 0, log_time, log_time)
+        )
+        self._parts.append(data)
+        self._size += 1 + 8 + _MSG_FIXED + len(data)
+        self._channel_counts[channel_id] += 1
+        self._message_count += 1
+        if self._size >= self._chunk_size:
+            self._finish_chunk()
+
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        from mcap.records import Metadata, MetadataIndex
+
+        self._finish_chunk()
+        self._drain()
+        offset = self._stream.tell()
+        Metadata(name=name, metadata=data).write(self._builder)
+        length = self._builder.count
+        self._flush_builder()
+        self._metadata_indexes.append(MetadataIndex(offset=offset, length=length, name=name))
+
+    # -- chunks ----------------------------------------------------------------------------
+    def _finish_chunk(self) -> None:
+        if not self._parts:
+            return
+        data = b"".join(self._parts)
+        info = {
+            "start": self._chunk_start or 0,
+            "end": self._chunk_end,
+            "index": {ch: np.asarray(v, dtype="<u8") for ch, v in self._index.items()},
+            "size": len(data),
+        }
+        self._parts = []
+        self._size = 0
+        self._index = defaultdict(list)
+        self._chunk_start = None
+        self._chunk_end = 0
+        self._drain()
+        self._pending = (self._pool.submit(_compress, data, self._compression, self._level), info)
+
+    def _drain(self) -> None:
+        """Write the chunk being compressed, if any (keeps chunks in order)."""
+        if self._pending is None:
+            return
+        future, info = self._pending
+        self._pending = None
+        compressed, crc = future.result()
+        self._write_chunk(compressed, crc, info)
+
+    def _write_chunk(self, compressed: bytes, crc: int, info: dict[str, Any]) -> None:
+        from mcap.records import ChunkIndex
+
+        comp = self._compression.encode()
+        body = b"".join(
+            (
+                struct.pack("<QQQI", info["start"], info["end"], info["size"], crc),
+                struct.pack("<I", len(comp)), comp,
+                struct.pack("<Q", len(compressed)),
+            )
+        )
+        chunk_offset = self._stream.tell()
+        header = struct.pack("<BQ", _OP_CHUNK, len(body) + len(compressed))
+        self._stream.write(header)
+        self._stream.write(body)
+        self._stream.write(compressed)
+        chunk_length = len(header) + len(body) + len(compressed)
+        index_start = self._stream.tell()
+        offsets: dict[int, int] = {}
+        pos = index_start
+        for ch in sorted(info["index"]):
+            pairs = info["index"][ch]
+            rec = struct.pack("<BQHI", _OP_MESSAGE_INDEX, 2 + 4 + pairs.nbytes, ch, pairs.nbytes)
+            offsets[ch] = pos
+            self._stream.write(rec)
+            self._stream.write(pairs.tobytes())
+            pos += len(rec) + pairs.nbytes
+        self._chunk_indexes.append(
+            ChunkIndex(
+                message_start_time=info["start"], message_end_time=info["end"],
+                chunk_start_offset=chunk_offset, chunk_length=chunk_length,
+                message_index_offsets=offsets, message_index_length=pos - index_start,
+                compression=self._compression, compressed_size=len(compressed),
+                uncompressed_size=info["size"],
+            )
+        )
+        if self._start_time is None or info["start"] < self._start_time:
+            self._start_time = info["start"]
+        self._end_time = max(self._end_time, info["end"])
+
+    # -- finishing -------------------------------------------------------------------------
+    def _flush_builder(self) -> None:
+        self._stream.write(self._builder.end())
+
+    def finish(self) -> None:
+        """Write the last chunk, the summary section and the footer."""
+        from mcap.data_stream import RecordBuilder
+        from mcap.opcode import Opcode
+        from mcap.records import DataEnd, Footer, Statistics, SummaryOffset
+
+        self._finish_chunk()
+        self._drain()
+        self._pool.shutdown()
+        DataEnd(data_section_crc=0).write(self._builder)
+        self._flush_builder()
+        summary_start = self._stream.tell()
+        summary = RecordBuilder()
+        offsets: list[Any] = []
+
+        def group(opcode: int, records: list[Any]) -> None:
+            start = summary.count
+            for r in records:
+                r.write(summary)
+            offsets.append(
+                SummaryOffset(group_opcode=opcode, group_start=summary_start + start,
+                              group_length=summary.count - start)
+            )
+
+        stats = Statistics(
+            message_count=self._message_count, schema_count=len(self._schemas),
+            channel_count=len(self._channels), attachment_count=0,
+            metadata_count=len(self._metadata_indexes), chunk_count=len(self._chunk_indexes),
+            message_start_time=self._start_time or 0, message_end_time=self._end_time,
+            channel_message_counts=dict(self._channel_counts),
+        )
+        group(Opcode.SCHEMA, self._schemas)
+        group(Opcode.CHANNEL, self._channels)
+        group(Opcode.STATISTICS, [stats])
+        group(Opcode.CHUNK_INDEX, self._chunk_indexes)
+        group(Opcode.METADATA_INDEX, self._metadata_indexes)
+        summary_offset_start = summary_start + summary.count
+        for off in offsets:
+            off.write(summary)
+        data = summary.end()
+        crc = zlib.crc32(data)
+        crc = zlib.crc32(
+            struct.pack("<BQQQ", Opcode.FOOTER, 8 + 8 + 4, summary_start, summary_offset_start),
+            crc,
+        )
+        self._stream.write(data)
+        Footer(summary_start=summary_start, summary_offset_start=summary_offset_start,
+               summary_crc=crc).write(self._builder)
+        self._flush_builder()
+        self._stream.write(_MAGIC)
+
+    def abort(self) -> None:
+        """Stop the compression thread without writing anything more."""
+        self._pending = None
+        self._pool.shutdown(wait=True, cancel_futures=True)

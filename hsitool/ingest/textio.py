@@ -1,0 +1,232 @@
+"""Bounded-memory reading of delimited text files in blocks, with exact line numbers for errors.
+
+A file is read in blocks of about ``block_bytes`` that end on a line boundary; each block is parsed
+by pyarrow's (multi-threaded) CSV reader into typed columns. When pyarrow rejects a block, the
+block is re-examined line by line in Python to name the first bad line and field; under the
+``skip`` policy the bad lines are removed, counted by reason and the block parsed again. So the
+common path runs at pyarrow's speed, and errors still name file, line and field.
+"""
+
+from __future__ import annotations
+
+import re
+from collections import Counter
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.csv as pcsv
+
+from hsitool.errors import InputError
+
+__all__ = [
+    "ON_BAD",
+    "Block",
+    "check_on_bad",
+    "iter_blocks",
+    "time_order_mask",
+]
+
+ON_BAD = ("error", "skip")
+DEFAULT_BLOCK_BYTES = 16 * 1024 * 1024
+WHITESPACE = "whitespace"
+
+_WS_EDGES = re.compile(rb"(?m)^[ \t]+|[ \t]+$")
+_WS_RUNS = re.compile(rb"[ \t]+")
+_NULLS = frozenset({"", "na", "nan", "null", "n/a", "#n/a", "-nan", "none"})
+
+
+def check_on_bad(on_bad: str) -> str:
+    """Validate an ``on_bad`` policy name."""
+    if on_bad not in ON_BAD:
+        raise InputError("--on-bad", f"unknown policy {on_bad!r} (choose error or skip)")
+    return on_bad
+
+
+@dataclass
+class Block:
+    """One parsed block: typed columns plus what is needed to name lines in errors."""
+
+    path: Path
+    table: pa.Table
+    first_line: int
+    raw: bytes
+    lines: list[int] | None = None
+    bad: Counter[str] = field(default_factory=Counter)
+
+    def line_of_row(self, row: int) -> int:
+        """1-based file line of the block's data row ``row`` (computed on demand, error path)."""
+        seen = -1
+        for i, text in enumerate(self.raw.split(b"\n")):
+            if not text.strip(b"\r"):
+                continue
+            seen += 1
+            if seen == row:
+                return self.lines[i] if self.lines is not None else self.first_line + i
+        return self.first_line + self.raw.count(b"\n")
+
+
+def _read_lines_blocks(
+    path: Path, start_offset: int, block_bytes: int
+) -> Iterator[tuple[bytes, int]]:
+    """Yield (block ending on a line boundary, bytes consumed) from ``start_offset``."""
+    with open(path, "rb") as fh:
+        fh.seek(start_offset)
+        carry = b""
+        while True:
+            data = fh.read(block_bytes)
+            if not data:
+                if carry:
+                    yield carry, len(carry)
+                return
+            buf = carry + data if carry else data
+            cut = buf.rfind(b"\n")
+            if cut < 0:
+                carry = buf
+                continue
+            carry = buf[cut + 1 :]
+            yield buf[: cut + 1], cut + 1
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _diagnose(
+    raw: bytes,
+    first_line: int,
+    names: Sequence[str],
+    types: dict[str, pa.DataType],
+    delimiter: str,
+) -> list[tuple[int, str, str, str]]:
+    """Find bad lines: (line, reason, field, message) for each, in file order."""
+    out: list[tuple[int, str, str, str]] = []
+    numeric = [
+        (i, n) for i, n in enumerate(names) if n in types and pa.types.is_floating(types[n])
+        or n in types and pa.types.is_integer(types[n])
+    ]
+    for i, data in enumerate(raw.split(b"\n")):
+        text = data.rstrip(b"\r")
+        if not text:
+            continue
+        line = first_line + i
+        try:
+            fields = text.decode("utf-8").split(delimiter)
+        except UnicodeDecodeError:
+            out.append((line, "undecodable_line", names[0], "not UTF-8 text"))
+            continue
+        if len(fields) != len(names):
+            missing = names[min(len(fields), len(names) - 1)]
+            kind = "truncated_line" if len(fields) < len(names) else "extra_fields"
+            out.append(
+                (line, kind, missing, f"expected {len(names)} fields, found {len(fields)}")
+            )
+            continue
+        for col, name in numeric:
+            value = fields[col].strip()
+            if value.lower() in _NULLS:
+                continue
+            if pa.types.is_integer(types[name]):
+                ok = value.lstrip("+-").isdigit()
+            else:
+                ok = _is_number(value)
+            if not ok:
+                out.append((line, "non_numeric", name, f"not a number: {value[:40]!r}"))
+                break
+    return out
+
+
+def iter_blocks(
+    path: Path,
+    *,
+    names: Sequence[str],
+    types: dict[str, pa.DataType],
+    include: Sequence[str],
+    delimiter: str,
+    start_offset: int,
+    first_line: int,
+    on_bad: str,
+    block_bytes: int = DEFAULT_BLOCK_BYTES,
+    advance: Callable[[int], None] | None = None,
+) -> Iterator[Block]:
+    """Parse ``path`` from byte ``start_offset`` (= line ``first_line``) in bounded blocks.
+
+    ``names`` are all columns of a line in order, ``include`` those to keep, ``types`` their
+    Arrow types; ``delimiter`` is one character or ``"whitespace"`` (runs of blanks, leading and
+    trailing blanks ignored, as in ETH/UCY ``obsmat.txt``).
+    """
+    whitespace = delimiter == WHITESPACE
+    delim = "," if whitespace else delimiter
+    read_opts = pcsv.ReadOptions(column_names=list(names), use_threads=True)
+    parse_opts = pcsv.ParseOptions(delimiter=delim, quote_char=False)
+    conv_opts = pcsv.ConvertOptions(
+        column_types={k: v for k, v in types.items() if k in include},
+        include_columns=list(include),
+        strings_can_be_null=False,
+    )
+    line = first_line
+    for raw, consumed in _read_lines_blocks(path, start_offset, max(block_bytes, 1024)):
+        n_lines = raw.count(b"\n") + (0 if raw.endswith(b"\n") else 1)
+        if whitespace:
+            raw = _WS_RUNS.sub(b",", _WS_EDGES.sub(b"", raw.replace(b"\r", b"")))
+        block = Block(path=path, table=pa.table({}), first_line=line, raw=raw)
+        try:
+            block.table = pcsv.read_csv(
+                pa.py_buffer(raw), read_options=read_opts, parse_options=parse_opts,
+                convert_options=conv_opts,
+            )
+        except (pa.ArrowInvalid, pa.ArrowTypeError) as err:
+            bad = _diagnose(raw, line, names, types, delim)
+            if not bad:
+                raise InputError(path, f"cannot parse ({err})", line=line) from err
+            if on_bad == "error":
+                bad_line, _reason, fname, msg = bad[0]
+                raise InputError(path, msg, line=bad_line, field=fname) from err
+            drop = {b[0] for b in bad}
+            block.bad.update(b[1] for b in bad)
+            parts = raw.split(b"\n")
+            block.lines = [line + i for i in range(len(parts)) if line + i not in drop]
+            block.raw = b"\n".join(parts[n - line] for n in block.lines)
+            try:
+                block.table = pcsv.read_csv(
+                    pa.py_buffer(block.raw), read_options=read_opts,
+                    parse_options=parse_opts, convert_options=conv_opts,
+                )
+            except (pa.ArrowInvalid, pa.ArrowTypeError) as err2:
+                raise InputError(path, f"cannot parse ({err2})", line=line) from err2
+        yield block
+        line += n_lines
+        if advance is not None:
+            advance(consumed)
+
+
+def time_order_mask(
+    block: Block, t: np.ndarray, last_t: float | None, on_bad: str, field_name: str
+) -> tuple[np.ndarray | None, float | None]:
+    """Check that ``t`` never goes back (also across blocks); returns (keep mask or None, last t).
+
+    With ``on_bad="skip"`` rows earlier than the latest time seen are dropped (mask); otherwise
+    the first such row raises :class:`InputError` naming its line.
+    """
+    if not len(t):
+        return None, last_t
+    prev = np.maximum.accumulate(np.r_[-np.inf if last_t is None else last_t, t[:-1]])
+    back = t < prev
+    new_last = float(max(prev[-1], t[-1]))
+    if not back.any():
+        return None, new_last
+    if on_bad == "error":
+        row = int(np.argmax(back))
+        raise InputError(
+            block.path,
+            f"time goes back ({t[row]!r} after {prev[row]!r}); rows must be in time order",
+            line=block.line_of_row(row),
+            field=field_name,
+        )
+    return ~back, new_last

@@ -1,0 +1,319 @@
+"""THÖR (Örebro 2019) runs to common-schema MCAP: Qualisys marker TSV or the MATLAB ``.mat``.
+
+TSV: 10 header lines ``KEY<TAB>values`` (NO_OF_FRAMES ... MARKER_NAMES), a column header
+``Frame, Time, <Body> - k X|Y|Z, ...`` and one line per frame (100 Hz), positions in mm with
+``0.000`` for a missing marker. A body's position is the mean of its valid markers (a body with
+none at a frame is dropped and counted as ``no_valid_marker``).
+
+MAT: ``<run>.RigidBodies.Name`` / ``.Positions`` (bodies x 3 x frames, mm, NaN when lost) and
+``.FrameRate``; classic MAT files are read with scipy, v7.3 (HDF5) with h5py. Frames whose body is
+lost are dropped and counted as ``body_lost``.
+
+Citi_1 is the robot; L_frame, Velodyne and Helmet_1 (unused in the experiments) are not agents
+unless ``keep_bodies``. Row accounting counts one candidate state per kept body and frame.
+"""
+
+from __future__ import annotations
+
+import logging
+import re
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+
+from hsitool.errors import InputError
+from hsitool.ingest.common import (
+    ConvertContext,
+    blocks_with_bad,
+    drop_null_rows,
+    id_part,
+    kind_from_role,
+)
+from hsitool.ingest.textio import check_on_bad, iter_blocks, time_order_mask
+from hsitool.ingest.writer import SourceInfo, TrackWriter, WriteSummary
+
+__all__ = ["NOT_AGENTS", "convert_thor", "convert_thor_mat", "convert_thor_tsv", "thor_kind"]
+
+log = logging.getLogger(__name__)
+
+#: Bodies that are not agents in THÖR (kept with ``keep_bodies``).
+NOT_AGENTS = frozenset({"L_frame", "Velodyne", "Helmet_1"})
+_MARKER = re.compile(r"^(?P<marker>.+) (?P<axis>[XYZ])$")
+_MAT_BATCH_FRAMES = 50_000
+
+
+def thor_kind(body: str) -> str:
+    """Agent kind of a THÖR body: Citi_* robot, L_frame / Velodyne object, helmets human."""
+    if body in ("L_frame", "Velodyne"):
+        return "object"
+    return kind_from_role(body)
+
+
+def _run_name(src: Path) -> str:
+    return re.sub(r"_6D$", "", src.stem)
+
+
+def convert_thor(
+    src: Path, out: Path, ctx: ConvertContext, *, keep_bodies: bool = False,
+    dataset: str = "thor", run: str | None = None,
+) -> WriteSummary:
+    """Convert a THÖR run, ``.tsv`` or ``.mat`` by suffix."""
+    if src.suffix.lower() == ".mat":
+        return convert_thor_mat(src, out, ctx, keep_bodies=keep_bodies, dataset=dataset, run=run)
+    return convert_thor_tsv(src, out, ctx, keep_bodies=keep_bodies, dataset=dataset, run=run)
+
+
+def _write_states(
+    writer: TrackWriter, t: np.ndarray, pos: np.ndarray, valid: np.ndarray,
+    ids: pa.Array, kinds: pa.Array,
+) -> None:
+    """Write frame-major states: ``pos`` (frames, bodies, 3) in metres where ``valid``."""
+    frame_idx, body_idx = np.nonzero(valid)
+    take = pa.array(body_idx)
+    p = pos[frame_idx, body_idx]
+    writer.write_batch(
+        pa.RecordBatch.from_pydict(
+            {
+                "t": pa.array(t[frame_idx]),
+                "agent_id": ids.take(take),
+                "kind": kinds.take(take),
+                "x": pa.array(p[:, 0]),
+                "y": pa.array(p[:, 1]),
+                "z": pa.array(p[:, 2]),
+            }
+        )
+    )
+
+
+def _parse_tsv_header(src: Path) -> tuple[dict[str, list[str]], list[str], int, int]:
+    def is_columns(text: str) -> bool:
+        return text.split("\t", 1)[0].strip() == "Frame"
+
+    lines, header, offset = read_header_lines_tsv(src, is_columns)
+    keys: dict[str, list[str]] = {}
+    for number, text in enumerate(lines, start=1):
+        key, *values = text.split("\t")
+        if not re.fullmatch(r"[A-Z][A-Z0-9_]*", key.strip()):
+            raise InputError(src, f"wrong header: {key[:30]!r} is not a Qualisys key", line=number)
+        keys[key.strip()] = [v.strip() for v in values]
+    if "NO_OF_FRAMES" not in keys:
+        raise InputError(src, "wrong header: no NO_OF_FRAMES line (not a Qualisys TSV)", line=1)
+    names = [n.strip() for n in header.split("\t")]
+    return keys, names, offset, len(lines) + 2
+
+
+def read_header_lines_tsv(src: Path, until: Any) -> tuple[list[str], str, int]:
+    from hsitool.ingest.common import read_header_lines
+
+    return read_header_lines(src, until=until, max_lines=64, what="'Frame<TAB>Time' column line")
+
+
+def convert_thor_tsv(
+    src: Path, out: Path, ctx: ConvertContext, *, keep_bodies: bool = False,
+    dataset: str = "thor", run: str | None = None,
+) -> WriteSummary:
+    """Stream a Qualisys marker TSV into an MCAP log."""
+    check_on_bad(ctx.on_bad)
+    keys, names, offset, first_line = _parse_tsv_header(src)
+    if "Time" not in names:
+        raise InputError(src, "missing column 'Time'", line=first_line - 1, field="Time")
+    names = [n if n else f"_empty_{i}" for i, n in enumerate(names)]
+    markers: dict[str, dict[str, dict[str, str]]] = {}
+    for name in names:
+        m = _MARKER.match(name)
+        if m:
+            body = m.group("marker").split(" - ")[0].strip()
+            markers.setdefault(body, {}).setdefault(m.group("marker"), {})[m.group("axis")] = name
+    for body, marks in markers.items():
+        for marker, axes in marks.items():
+            for axis in "XYZ":
+                if axis not in axes:
+                    raise InputError(
+                        src, f"missing column for body {body}", line=first_line - 1,
+                        field=f"{marker} {axis}",
+                    )
+    bodies = [b for b in markers if keep_bodies or b not in NOT_AGENTS]
+    excluded = sorted(set(markers) - set(bodies))
+    if not bodies:
+        raise InputError(src, "no marker columns of agent bodies", line=first_line - 1)
+    run = run or _run_name(src)
+    include = ["Frame", "Time"] + [
+        col for b in bodies for axes in markers[b].values() for col in axes.values()
+    ]
+    types = {n: pa.float64() for n in include}
+    rate = _float_or_none(keys.get("FREQUENCY", [""])[0])
+    source = SourceInfo(
+        dataset=dataset, source_file=src.name, converter="thor-tsv", run=run,
+        frame_rate_hz=rate,
+        conversions="; ".join(
+            [
+                "marker X, Y, Z: mm -> m (x 0.001); 0.000 = missing marker",
+                "body position = mean of its valid markers",
+                f"agent_id = {dataset}/{run}/<body>",
+                *ctx.conversions,
+            ]
+        ),
+        extra={"excluded_bodies": ",".join(excluded), "time": "seconds from run start"},
+    )
+    ids = pa.array([f"{id_part(dataset)}/{id_part(run)}/{b}" for b in bodies])
+    kinds = pa.array([thor_kind(b) for b in bodies])
+    last_t: float | None = None
+    bad: Counter[str] = Counter()
+    n_bodies = len(bodies)
+    with TrackWriter(out, source, goals=ctx.goals) as writer:
+        blocks = iter_blocks(
+            src, names=names, types=types, include=include, delimiter="\t",
+            start_offset=offset, first_line=first_line, on_bad=ctx.on_bad,
+            block_bytes=ctx.block_bytes, advance=ctx.advance,
+        )
+        for block in blocks_with_bad(blocks, writer, per_line=n_bodies):
+            table = block.table
+            if table.num_rows == 0:
+                continue
+            n_read = table.num_rows
+            table = drop_null_rows(block, table, ["Frame", "Time"], ctx.on_bad, bad)
+            t = table.column("Time").to_numpy()
+            keep, last_t = time_order_mask(block, t, last_t, ctx.on_bad, "Time")
+            if keep is not None:
+                bad["time_goes_back"] += int((~keep).sum())
+                table = table.filter(pa.array(keep))
+                t = t[keep]
+            n = table.num_rows
+            pos = np.zeros((n, n_bodies, 3))
+            valid = np.zeros((n, n_bodies), dtype=bool)
+            for j, body in enumerate(bodies):
+                xyz = np.stack(
+                    [
+                        np.stack(
+                            [
+                                table.column(axes[a]).to_numpy(zero_copy_only=False)
+                                for a in "XYZ"
+                            ],
+                            axis=-1,
+                        )
+                        for axes in markers[body].values()
+                    ],
+                    axis=1,
+                )  # (n, markers, 3)
+                ok = np.isfinite(xyz).all(axis=-1) & (xyz != 0.0).any(axis=-1)
+                count = ok.sum(axis=1)
+                total = np.where(ok[..., None], xyz, 0.0).sum(axis=1)
+                valid[:, j] = count > 0
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    pos[:, j] = total / count[:, None] * 0.001
+            writer.count_read(n_read * n_bodies)
+            for reason, k in bad.items():
+                writer.count_dropped(reason, k * n_bodies)
+            bad.clear()
+            writer.count_dropped("no_valid_marker", int((~valid).sum()))
+            _write_states(writer, t, pos, valid, ids, kinds)
+        if writer.rows_read == 0:
+            raise InputError(src, "no data lines after the header", line=first_line)
+    return writer.summary
+
+
+def _float_or_none(text: str) -> float | None:
+    try:
+        return float(text)
+    except ValueError:
+        return None
+
+
+def _load_mat(src: Path) -> tuple[list[str], np.ndarray, float]:
+    """(body names, positions (bodies, 3, frames) in mm, frame rate) from a THÖR MAT file."""
+    import h5py
+
+    if not src.is_file():
+        raise InputError(src, "no such file")
+    try:
+        if h5py.is_hdf5(src):
+            return _load_mat_v73(src)
+        import scipy.io
+
+        data = scipy.io.loadmat(src, simplify_cells=True)
+    except InputError:
+        raise
+    except Exception as err:  # scipy raises ValueError, TypeError, OSError... on bad files
+        raise InputError(src, f"unreadable MAT file ({type(err).__name__}: {err})") from err
+    for key, value in data.items():
+        if key.startswith("__") or not isinstance(value, dict):
+            continue
+        bodies = value.get("RigidBodies")
+        if isinstance(bodies, dict) and "Positions" in bodies and "Name" in bodies:
+            names = [str(n) for n in np.atleast_1d(bodies["Name"])]
+            pos = np.asarray(bodies["Positions"], dtype=np.float64)
+            if pos.ndim == 2:
+                pos = pos[None]
+            rate = float(np.asarray(value.get("FrameRate", 100.0)).ravel()[0])
+            return names, pos, rate
+    raise InputError(src, "no struct with RigidBodies.Name/Positions in the MAT file",
+                     field="RigidBodies")
+
+
+def _load_mat_v73(src: Path) -> tuple[list[str], np.ndarray, float]:
+    import h5py
+
+    with h5py.File(src, "r") as f:
+        for key in f:
+            grp = f[key]
+            if not isinstance(grp, h5py.Group) or "RigidBodies" not in grp:
+                continue
+            rb = grp["RigidBodies"]
+            pos = np.asarray(rb["Positions"][()], dtype=np.float64).T  # MATLAB order
+            names = []
+            for ref in np.asarray(rb["Name"][()]).ravel():
+                chars = np.asarray(f[ref][()]).ravel()
+                names.append("".join(chr(int(c)) for c in chars))
+            rate = float(np.asarray(grp["FrameRate"][()]).ravel()[0]) if "FrameRate" in grp \
+                else 100.0
+            return names, pos, rate
+    raise InputError(src, "no struct with RigidBodies in the MAT (v7.3) file",
+                     field="RigidBodies")
+
+
+def convert_thor_mat(
+    src: Path, out: Path, ctx: ConvertContext, *, keep_bodies: bool = False,
+    dataset: str = "thor", run: str | None = None,
+) -> WriteSummary:
+    """Convert the rigid bodies of a THÖR MAT file into an MCAP log."""
+    names, pos, rate = _load_mat(src)
+    if pos.ndim != 3 or pos.shape[0] != len(names) or pos.shape[1] != 3:
+        raise InputError(
+            src, f"RigidBodies.Positions has shape {pos.shape}, expected bodies x 3 x frames "
+            f"with {len(names)} bodies", field="RigidBodies.Positions",
+        )
+    keep = [j for j, b in enumerate(names) if keep_bodies or b not in NOT_AGENTS]
+    bodies = [names[j] for j in keep]
+    run = run or _run_name(src)
+    source = SourceInfo(
+        dataset=dataset, source_file=src.name, converter="thor-mat", run=run,
+        frame_rate_hz=rate,
+        conversions="; ".join(
+            [
+                "RigidBodies.Positions: mm -> m (x 0.001); NaN = body lost",
+                f"t = frame index / FrameRate ({rate} Hz)",
+                f"agent_id = {dataset}/{run}/<body>",
+                *ctx.conversions,
+            ]
+        ),
+        extra={"excluded_bodies": ",".join(sorted(set(names) - set(bodies))),
+               "time": "seconds from run start"},
+    )
+    ids = pa.array([f"{id_part(dataset)}/{id_part(run)}/{b}" for b in bodies])
+    kinds = pa.array([thor_kind(b) for b in bodies])
+    n_frames = pos.shape[2]
+    with TrackWriter(out, source, goals=ctx.goals) as writer:
+        for start in range(0, n_frames, _MAT_BATCH_FRAMES):
+            stop = min(start + _MAT_BATCH_FRAMES, n_frames)
+            part = np.transpose(pos[keep, :, start:stop], (2, 0, 1)) * 0.001  # frames, bodies, 3
+            valid = np.isfinite(part).all(axis=-1)
+            t = np.arange(start, stop) / rate
+            writer.count_read(part.shape[0] * len(bodies))
+            writer.count_dropped("body_lost", int((~valid).sum()))
+            _write_states(writer, t, part, valid, ids, kinds)
+            if ctx.advance is not None:
+                ctx.advance(0)
+    return writer.summary
