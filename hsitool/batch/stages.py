@@ -86,12 +86,14 @@ StageFunc = Callable[[StageContext, dict[str, Any]], StageOutcome]
 @dataclass(frozen=True)
 class Stage:
     """A batch stage; ``requires`` names stages that must run before it in the same batch
-    (``ingest`` is implied with ``--format mcap``); ``target`` is ``"module:function"``."""
+    (``ingest`` is implied with ``--format mcap``); ``targets`` are the ``"module:function"``
+    names its options go to (checked before a batch starts); ``reserved`` are the arguments
+    batch itself sets."""
 
     name: str
     func: StageFunc
     requires: tuple[str, ...] = ()
-    target: str | None = None
+    targets: tuple[str, ...] = ()
     reserved: tuple[str, ...] = ()
 
 
@@ -180,60 +182,68 @@ def _viz(ctx: StageContext, options: dict[str, Any]) -> StageOutcome:
 
 
 STAGES: dict[str, Stage] = {
-    "ingest": Stage("ingest", _ingest, (), "hsitool.ingest:convert", ("src", "out", "fmt")),
+    "ingest": Stage("ingest", _ingest, (), ("hsitool.ingest:convert",), ("src", "out", "fmt")),
     "features": Stage(
-        "features", _features, ("ingest",), "hsitool.features:compute_features", ("log", "out_dir")
+        "features",
+        _features,
+        ("ingest",),
+        ("hsitool.features:compute_features",),
+        ("log", "out_dir"),
     ),
     "discover": Stage(
         "discover",
         _discover,
         ("features",),
-        "hsitool.causal:run_discover",
-        ("features_dir", "out_dir"),
+        ("hsitool.causal:run_discover", "hsitool.causal:discover"),
+        ("features_dir", "out_dir", "data"),
     ),
     "predict": Stage(
         "predict",
         _predict,
         ("features", "discover"),
-        "hsitool.causal:run_predict",
-        ("features_dir", "graph_json", "out_dir"),
+        ("hsitool.causal:run_predict", "hsitool.causal:predict"),
+        ("features_dir", "graph_json", "out_dir", "data", "graph"),
     ),
     "viz": Stage(
         "viz",
         _viz,
         ("ingest",),
-        "hsitool.viz:write_recording",
+        ("hsitool.viz:write_recording",),
         ("log", "out_rrd", "features", "graph", "predictions"),
     ),
 }
 
 
-def _target(stage: Stage) -> Callable[..., Any] | None:
-    if stage.target is None:
-        return None
-    try:
-        func: Callable[..., Any] = _api(stage.target)
-    except BatchError as err:
-        raise BatchError(f"stage '{stage.name}': {err}") from err
-    return func
+def _targets(stage: Stage) -> list[Callable[..., Any]]:
+    funcs = []
+    for target in stage.targets:
+        try:
+            funcs.append(_api(target))
+        except BatchError as err:
+            raise BatchError(f"stage '{stage.name}': {err}") from err
+    return funcs
 
 
 def _check_options(stage: Stage, options: Mapping[str, Any]) -> None:
+    """Option names must be parameters of the stage's functions (a function that forwards
+    ``**options`` hands them to the next one in ``stage.targets``)."""
     bad = sorted(set(options) & set(stage.reserved))
     if bad:
         raise BatchError(f"stage '{stage.name}': option(s) {bad} are set by batch itself")
-    func = _target(stage)
-    if func is None or not options:
+    funcs = _targets(stage)
+    if not funcs or not options:
         return
-    params = inspect.signature(func).parameters
-    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+    named: set[str] = set()
+    for func in funcs:
+        params = inspect.signature(func).parameters.values()
+        named |= {p.name for p in params if p.kind not in (p.VAR_KEYWORD, p.VAR_POSITIONAL)}
+        forwards = any(p.kind is p.VAR_KEYWORD for p in params)
+    if forwards:  # the last function still takes anything
         return
-    unknown = sorted(set(options) - set(params))
+    unknown = sorted(set(options) - named)
     if unknown:
-        raise BatchError(
-            f"stage '{stage.name}': unknown option(s) {unknown}; "
-            f"{stage.target} takes {sorted(k for k in params if k not in stage.reserved)}"
-        )
+        takes = sorted(named - set(stage.reserved))
+        raise BatchError(f"stage '{stage.name}': unknown option(s) {unknown}; it takes {takes}")
 
 
 def _json_default(value: Any) -> Any:

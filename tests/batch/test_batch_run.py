@@ -136,7 +136,7 @@ def test_killed_worker_task_is_retried(logs: list[Path], tmp_path: Path, schedul
 
 
 def test_local_cluster_on_demand_reports_worker_death_without_retry(
-    logs: list[Path], tmp_path: Path
+    logs: list[Path], tmp_path: Path, scheduler: str
 ) -> None:
     out = tmp_path / "out"
     marker = tmp_path / "killed.pid"
@@ -153,12 +153,13 @@ def test_local_cluster_on_demand_reports_worker_death_without_retry(
     result = summary.logs[0]
     assert result.status == "failed" and "worker died" in (result.error or "")
     assert not (out / "run_0").exists()  # nothing half-written at the final path
+    assert _leftovers(out) != []  # the killed attempt's hidden temporary folder
     again = run(
         logs[:1],
         out,
         fmt="mcap",
         stages=[CRASH_ONCE],
-        workers=1,
+        scheduler=scheduler,
         retries=0,
         stage_options={"crash_once": {"marker": str(marker)}},
     )

@@ -1,0 +1,53 @@
+"""Batches through the real ingest stage: ATC day files to common-schema MCAP logs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pyarrow as pa
+import pytest
+from batch_support import write_atc_csv
+
+from hsitool.batch import run
+from hsitool.ingest import read_metadata, read_tracks
+
+pytest.importorskip("hsitool.ingest").convert  # noqa: B018 - the ingest stage must be present
+
+
+def test_atc_days_ingested_and_bad_line_reported(tmp_path: Path, scheduler: str) -> None:
+    src = tmp_path / "atc"
+    src.mkdir()
+    days = [write_atc_csv(src / f"atc-2012112{i}.csv", seed=i, people=2 + i) for i in range(3)]
+    bad = src / "atc-20121128.csv"
+    lines = write_atc_csv(bad).read_text().splitlines()
+    lines[49] = lines[49].replace(",1000,", ",1000,not-a-number-x,", 1).replace(",", ";", 1)
+    bad.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "out"
+    summary = run([*days, bad], out, fmt="atc", stages=["ingest"], scheduler=scheduler)
+    by = summary.by_name()
+    for i, day in enumerate(days):
+        result = by[day.stem]
+        assert result.status == "ok" and result.artefacts == ["log.mcap"]
+        assert result.rows == 150 * (2 + i)
+        log = out / day.stem / "log.mcap"
+        assert read_metadata(log)["source_file"] == day.name
+        table = pa.Table.from_batches(list(read_tracks(log)))
+        assert table.num_rows == 150 * (2 + i)
+        assert table.column("x").to_pylist()[0] == pytest.approx(0.0, abs=0.05)  # mm -> m
+    failed = by[bad.stem]
+    assert failed.status == "failed" and failed.failed_stage == "ingest"
+    assert f"{bad.name}:50" in (failed.error or "")  # names the file and line
+    assert not (out / bad.stem).exists()
+
+    again = run([*days, bad], out, fmt="atc", stages=["ingest"], scheduler=scheduler, retries=0)
+    assert [r.status for r in again.logs] == ["skipped"] * 3 + ["failed"]
+    assert again.logs[3].attempts == 1
+    redo = run(
+        days[:1],
+        out,
+        fmt="atc",
+        stages=["ingest"],
+        scheduler=scheduler,
+        stage_options={"ingest": {"on_bad": "skip"}},
+    )
+    assert redo.logs[0].status == "ok"  # a changed parameter redoes the log

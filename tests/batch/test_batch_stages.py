@@ -1,0 +1,59 @@
+"""Stage choice and option checks happen before any work starts."""
+
+from __future__ import annotations
+
+import pytest
+from batch_support import STATS
+
+from hsitool.batch.stages import normalise_options, resolve_stages
+from hsitool.errors import BatchError
+
+
+def test_builtin_stages_run_in_pipeline_order() -> None:
+    stages = resolve_stages(["viz", "ingest"], "atc", {})
+    assert [s.name for s in stages] == ["ingest", "viz"]
+
+
+@pytest.mark.parametrize(
+    ("stages", "fmt", "options", "message"),
+    [
+        (["ingest", "bogus"], "atc", {}, "unknown stage 'bogus'"),
+        (["ingest"], "xml", {}, "unknown format 'xml'"),
+        (["discover"], "atc", {}, "'discover' needs 'features'"),
+        (["features"], "thor", {}, "--format mcap"),
+        (["ingest"], "atc", {"discover": {"test": "parcorr"}}, "not run"),
+        (["ingest"], "mcap", {"ingest": {"goals": "x.csv"}}, "no options with --format mcap"),
+        ([], "atc", {}, "no stages"),
+        (["ingest", STATS, STATS], "mcap", {}, "twice"),
+    ],
+)
+def test_bad_stage_choices_are_rejected(
+    stages: list[object], fmt: str, options: dict[str, dict[str, object]], message: str
+) -> None:
+    with pytest.raises(BatchError, match=message):
+        resolve_stages(stages, fmt, options)  # type: ignore[arg-type]
+
+
+def test_unknown_option_of_a_stage_function_is_rejected() -> None:
+    pytest.importorskip("hsitool.causal").run_discover  # noqa: B018 - needs the causal stage
+    opts = {"discover": {"tset": "parcorr"}}
+    with pytest.raises(BatchError, match=r"unknown option\(s\) \['tset'\]"):
+        resolve_stages(["ingest", "features", "discover"], "mcap", opts)
+
+
+def test_reserved_options_are_rejected() -> None:
+    with pytest.raises(BatchError, match="set by batch itself"):
+        resolve_stages(["ingest"], "atc", {"ingest": {"out": "/elsewhere.mcap"}})
+
+
+def test_options_are_normalised_to_json_values() -> None:
+    from pathlib import Path
+
+    import numpy as np
+
+    opts = normalise_options(
+        {"features": {"goals": Path("g.csv"), "eta0": np.float64(2.0), "agents": ("a", "b")}}
+    )
+    assert opts == {"features": {"goals": "g.csv", "eta0": 2.0, "agents": ["a", "b"]}}
+    with pytest.raises(BatchError, match="not JSON"):
+        normalise_options({"features": {"bad": object()}})
