@@ -1,0 +1,83 @@
+"""The real Rerun viewer renders a recording headless (lavapipe) and the picture shows it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import Bundle
+
+from hsitool.viz import write_recording
+from hsitool.viz.screenshot import LAVAPIPE_ICD, cli_screenshot, screenshot
+from hsitool.viz.style import HUMAN_PALETTE, ROBOT_COLOUR, VARIABLE_COLOURS
+
+pytestmark = pytest.mark.skipif(
+    not LAVAPIPE_ICD.is_file(),
+    reason=f"no Vulkan software driver ({LAVAPIPE_ICD} missing: apt-get install mesa-vulkan-drivers)",
+)
+
+# regions of the default blueprint (fractions of width, height): the world view is the left
+# 2/5; the causal graph view is the first of three views in the lower half of the right 3/5
+WORLD = (0.0, 0.4, 0.07, 0.95)
+GRAPH = (0.4, 0.6, 0.52, 0.95)
+
+
+def _pixels(png: Path) -> np.ndarray:
+    from PIL import Image
+
+    return np.asarray(Image.open(png).convert("RGB")).astype(np.int16)
+
+
+def _count(img: np.ndarray, region: tuple[float, float, float, float], rgb: tuple[int, ...]) -> int:
+    h, w, _ = img.shape
+    x0, x1, y0, y1 = region
+    sub = img[int(y0 * h) : int(y1 * h), int(x0 * w) : int(x1 * w)]
+    return int((np.abs(sub - np.array(rgb[:3])).max(axis=2) <= 25).sum())
+
+
+def _check_picture(png: Path) -> None:
+    img = _pixels(png)
+    assert img.std() > 10 and len(np.unique(img.reshape(-1, 3), axis=0)) > 200, "blank picture"
+    assert _count(img, WORLD, ROBOT_COLOUR) > 60, "no robot in the world view"
+    assert sum(_count(img, WORLD, c) for c in HUMAN_PALETTE[:2]) > 60, "no humans in the world"
+    for var in ("v", "d_g"):
+        assert _count(img, GRAPH, VARIABLE_COLOURS[var]) > 30, f"no node {var} in the graph view"
+
+
+@pytest.fixture(scope="module")
+def recording(bundle: Bundle, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("viewer") / "rec.rrd"
+    return write_recording(
+        bundle.log,
+        out,
+        features=bundle.features,
+        graph=bundle.graph,
+        predictions=bundle.predictions,
+    )
+
+
+def test_rerun_cli_headless_screenshot(
+    recording: Path, tmp_path: Path, rerun_env: dict[str, str]
+) -> None:
+    """`rerun FILE --headless --screenshot-to PNG --window-size 1280x720 --renderer vulkan`."""
+    png = tmp_path / "shot.png"
+    env = dict(rerun_env, VK_ICD_FILENAMES=str(LAVAPIPE_ICD))
+    res = cli_screenshot(recording, png, size="1280x720", env=env)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert png.is_file()
+    _check_picture(png)
+
+
+@pytest.mark.slow
+def test_screenshot_at_a_chosen_time(
+    recording: Path, tmp_path: Path, rerun_env: dict[str, str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    for key, value in rerun_env.items():
+        monkeypatch.setenv(key, value)
+    png = screenshot(recording, tmp_path / "at.png", at=12.0)
+    _check_picture(png)
+    # at 12 s p:7 is inside the robot's velocity obstacle: a red cone is drawn
+    from hsitool.viz.style import VO_INSIDE_COLOUR
+
+    assert _count(_pixels(png), WORLD, VO_INSIDE_COLOUR) > 100

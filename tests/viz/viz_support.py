@@ -1,0 +1,73 @@
+"""Reading .rrd files back with rerun's own reader (rerun.chunk.RrdReader) for the viz tests."""
+
+from __future__ import annotations
+
+import warnings
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+
+
+@dataclass
+class Entity:
+    """All chunks of one entity path, split into static and temporal rows."""
+
+    static: list[pa.RecordBatch] = field(default_factory=list)
+    temporal: list[pa.RecordBatch] = field(default_factory=list)
+
+    def rows(self) -> int:
+        return sum(b.num_rows for b in self.temporal)
+
+    def table(self) -> pa.Table:
+        """Temporal rows sorted by the sample index, then time."""
+        cols = None
+        batches = []
+        for b in self.temporal:
+            keep = [n for n in b.schema.names if n != "rerun.controls.RowId"]
+            batches.append(pa.table({n: b.column(n) for n in keep}))
+            cols = keep if cols is None else cols
+        t = pa.concat_tables(batches, promote_options="permissive")
+        return t.sort_by([("time", "ascending"), ("sample", "ascending")])
+
+    def static_value(self, component: str) -> Any:
+        for b in reversed(self.static):
+            if component in b.schema.names:
+                return b.column(component)[b.num_rows - 1].as_py()
+        raise KeyError(component)
+
+
+def read_rrd(path: Path) -> dict[str, Entity]:
+    """Entities of the first recording of an .rrd (needs the footer: LazyStore)."""
+    from rerun.chunk import RrdReader
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # e.g. "RRD file has no footer" fails the test
+        store = RrdReader(path).store()
+    out: dict[str, Entity] = defaultdict(Entity)
+    for chunk in store.stream():
+        batch = chunk.to_record_batch()
+        ent = out[chunk.entity_path]
+        (ent.static if chunk.is_static else ent.temporal).append(batch)
+    return dict(out)
+
+
+def path(*parts: str) -> str:
+    """An entity path as the reader reports it (leading slash, escaped parts)."""
+    from hsitool.viz import entity
+
+    return "/" + entity(*parts)
+
+
+def positions(ent: Entity, component: str = "Points2D:positions") -> list[list[list[float]]]:
+    return ent.table().column(component).to_pylist()
+
+
+def scalars(ent: Entity) -> tuple[np.ndarray, list[list[float]]]:
+    """Times [s] and the scalar lists of a series entity."""
+    table = ent.table()
+    t = table.column("time").cast(pa.int64()).to_numpy() / 1e9
+    return t, table.column("Scalars:scalars").to_pylist()
