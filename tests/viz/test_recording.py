@@ -262,7 +262,7 @@ def test_bad_inputs_raise_one_clear_error(bundle: Bundle, tmp_path: Path) -> Non
         write_recording(bundle.log, tmp_path / "x.rrd", agents=["nobody"])
     bad = tmp_path / "graph.json"
     bad.write_text("{not json")
-    with pytest.raises(InputError, match="graph.json"):
+    with pytest.raises(InputError, match=r"graph\.json"):
         write_recording(bundle.log, tmp_path / "x.rrd", graph=bad)
     with pytest.raises(VizError):
         write_recording(bundle.log, tmp_path / "x.rrd", start=5.0, end=2.0)

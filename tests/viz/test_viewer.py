@@ -14,7 +14,7 @@ from hsitool.viz.style import HUMAN_PALETTE, ROBOT_COLOUR, VARIABLE_COLOURS
 
 pytestmark = pytest.mark.skipif(
     not LAVAPIPE_ICD.is_file(),
-    reason=f"no Vulkan software driver ({LAVAPIPE_ICD} missing: apt-get install mesa-vulkan-drivers)",
+    reason=f"no Vulkan software driver: {LAVAPIPE_ICD} missing (install mesa-vulkan-drivers)",
 )
 
 # regions of the default blueprint (fractions of width, height): the world view is the left
