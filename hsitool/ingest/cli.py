@@ -3,13 +3,161 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import typer
+
+__all__ = ["ingest_app", "register"]
 
 ingest_app = typer.Typer(
     help="Convert raw tracking logs (THÖR, THÖR-MAGNI, ATC, CSV) to common-schema MCAP.",
     no_args_is_help=True,
 )
+
+_OUT = typer.Option(..., "--output", "-o", help="Output MCAP file (written atomically).")
+_GOALS = typer.Option(
+    None, "--goals", help="Goals CSV (id,x,y,radius) or a built-in set: thor-exp1, atc."
+)
+_GOALS_UNITS = typer.Option("m", "--goals-units", help="Units of a goals CSV: m, cm or mm.")
+_ON_BAD = typer.Option(
+    "error", "--on-bad",
+    help="Bad lines: 'error' stops at the first (naming file, line, field); 'skip' drops and "
+    "counts them.",
+)
+_DATASET = typer.Option(None, "--dataset", help="Dataset part of the agent ids.")
+_RUN = typer.Option(None, "--run", help="Run part of the agent ids (default from the file name).")
+_BLOCK = typer.Option(
+    16 * 1024 * 1024, "--block-bytes", help="Read block size in bytes (output does not depend on it).",
+    hidden=True,
+)
+
+
+def _quiet() -> bool:
+    import click
+
+    ctx = click.get_current_context(silent=True)
+    root = ctx.find_root() if ctx is not None else None
+    return bool(root is not None and root.params.get("quiet"))
+
+
+def _run(src: Path, out: Path, fmt: str, goals: str | None, on_bad: str, **opts: Any) -> None:
+    from hsitool.ingest.convert import convert
+
+    summary = convert(src, out, fmt=fmt, goals=goals, on_bad=on_bad, **opts)
+    if not _quiet():
+        dropped = ", ".join(f"{k}={v}" for k, v in sorted(summary.dropped.items())) or "none"
+        typer.echo(
+            f"{summary.path}: read {summary.rows_read}, wrote {summary.rows_written} states, "
+            f"dropped {summary.rows_dropped} ({dropped}); {summary.agents} agents, "
+            f"{summary.frames} frames"
+        )
+
+
+@ingest_app.command("thor")
+def thor(
+    src: Path = typer.Argument(..., help="THÖR run: Qualisys marker .tsv or MATLAB .mat."),
+    output: Path = _OUT,
+    goals: str | None = _GOALS,
+    goals_units: str = _GOALS_UNITS,
+    on_bad: str = _ON_BAD,
+    keep_bodies: bool = typer.Option(
+        False, "--keep-bodies", help="Keep L_frame, Velodyne and Helmet_1 as agents."
+    ),
+    dataset: str | None = _DATASET,
+    run: str | None = _RUN,
+    block_bytes: int = _BLOCK,
+) -> None:
+    """Convert a THÖR run (Qualisys TSV or MAT rigid bodies) to MCAP.
+
+    Example: hsitool ingest thor Exp_1_run_1.tsv -o Exp_1_run_1.mcap --goals thor-exp1
+    """
+    _run(src, output, "thor", goals, on_bad, goals_units=goals_units, keep_bodies=keep_bodies,
+         dataset=dataset, run=run, block_bytes=block_bytes)
+
+
+@ingest_app.command("thor-magni")
+def thor_magni(
+    src: Path = typer.Argument(..., help="THÖR-MAGNI recording CSV (16 header rows)."),
+    output: Path = _OUT,
+    goals: str | None = _GOALS,
+    goals_units: str = _GOALS_UNITS,
+    on_bad: str = _ON_BAD,
+    dataset: str | None = _DATASET,
+    run: str | None = _RUN,
+    block_bytes: int = _BLOCK,
+) -> None:
+    """Convert a THÖR-MAGNI recording (centroids, roles, duplicate frames dropped) to MCAP.
+
+    Example: hsitool ingest thor-magni THOR-Magni_120522_SC1A_R1.csv -o sc1a_r1.mcap
+    """
+    _run(src, output, "thor-magni", goals, on_bad, goals_units=goals_units, dataset=dataset,
+         run=run, block_bytes=block_bytes)
+
+
+@ingest_app.command("atc")
+def atc(
+    src: Path = typer.Argument(..., help="ATC day file atc-YYYYMMDD.csv (no header, 8 columns)."),
+    output: Path = _OUT,
+    goals: str | None = _GOALS,
+    goals_units: str = _GOALS_UNITS,
+    on_bad: str = _ON_BAD,
+    dataset: str | None = _DATASET,
+    run: str | None = _RUN,
+    block_bytes: int = _BLOCK,
+) -> None:
+    """Convert an ATC day file (streamed in blocks; ids namespaced by date) to MCAP.
+
+    Example: hsitool ingest atc atc-20121114.csv -o atc-20121114.mcap --goals atc
+    """
+    _run(src, output, "atc", goals, on_bad, goals_units=goals_units, dataset=dataset, run=run,
+         block_bytes=block_bytes)
+
+
+@ingest_app.command("csv")
+def csv(
+    src: Path = typer.Argument(..., help="Long-format track file, one row per agent-sample."),
+    output: Path = _OUT,
+    time: str = typer.Option(..., "--time", help="Time column (name or 0-based index)."),
+    id: str = typer.Option(..., "--id", help="Agent id column."),  # noqa: A002
+    x: str = typer.Option(..., "--x", help="x column."),
+    y: str = typer.Option(..., "--y", help="y column."),
+    z: str | None = typer.Option(None, "--z", help="z column (optional)."),
+    vx: str | None = typer.Option(None, "--vx", help="x velocity column (optional)."),
+    vy: str | None = typer.Option(None, "--vy", help="y velocity column (optional)."),
+    heading: str | None = typer.Option(None, "--heading", help="Heading column, radians."),
+    kind_col: str | None = typer.Option(
+        None, "--kind-col", help="Column of kinds or roles (robot / object / anything = human)."
+    ),
+    kind: str = typer.Option("human", "--kind", help="Kind of every agent without --kind-col."),
+    units: str = typer.Option("m", "--units", help="Units of positions/velocities: m, cm, mm."),
+    sep: str = typer.Option(",", "--sep", help="Separator: one character, 'tab' or 'whitespace'."),
+    time_scale: float = typer.Option(
+        1.0, "--time-scale", help="Seconds per time unit (frame numbers at 25 fps: 0.04)."
+    ),
+    header: bool | None = typer.Option(
+        None, "--header/--no-header", help="Force header detection (default: auto)."
+    ),
+    sort: bool = typer.Option(
+        False, "--sort", help="Rows not in time order: external sort in bounded memory."
+    ),
+    goals: str | None = _GOALS,
+    goals_units: str = _GOALS_UNITS,
+    on_bad: str = _ON_BAD,
+    dataset: str = typer.Option("csv", "--dataset", help="Dataset part of the agent ids."),
+    run: str | None = _RUN,
+    block_bytes: int = _BLOCK,
+) -> None:
+    """Convert a generic CSV / whitespace track file (ETH/UCY obsmat, derived datasets) to MCAP.
+
+    Example: hsitool ingest csv obsmat.txt --sep whitespace --time 0 --id 1 --x 2 --y 4
+    --vx 5 --vy 7 --time-scale 0.0667 --dataset eth --run seq_eth -o seq_eth.mcap
+    """
+    _run(
+        src, output, "csv", goals, on_bad, goals_units=goals_units, time=time, id=id, x=x, y=y,
+        z=z, vx=vx, vy=vy, heading=heading, kind_col=kind_col, kind=kind, units=units, sep=sep,
+        time_scale=time_scale, header=header, sort=sort, dataset=dataset, run=run,
+        block_bytes=block_bytes,
+    )
 
 
 def info(

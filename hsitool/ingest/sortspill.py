@@ -38,6 +38,11 @@ class ExternalSorter:
         n = batch.num_rows
         if not n:
             return
+        col = batch.column("agent_id")
+        if pa.types.is_dictionary(col.type):
+            batch = batch.set_column(
+                batch.schema.get_field_index("agent_id"), "agent_id", col.cast(pa.string())
+            )
         seq = pa.array(np.arange(self._seq, self._seq + n, dtype=np.int64))
         self._seq += n
         self._buf.append(batch.append_column("_seq", seq))

@@ -225,7 +225,8 @@ def time_order_mask(
         row = int(np.argmax(back))
         raise InputError(
             block.path,
-            f"time goes back ({t[row]!r} after {prev[row]!r}); rows must be in time order",
+            f"time goes back ({float(t[row])!r} after {float(prev[row])!r}); "
+            "rows must be in time order",
             line=block.line_of_row(row),
             field=field_name,
         )

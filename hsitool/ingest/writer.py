@@ -416,7 +416,7 @@ class TrackWriter:
             t_start=self._t_start,
             t_end=self._last_t,
         )
-        log.info(
+        log.debug(
             "wrote %s: %d states in %d frames, %d agents, %d rows dropped",
             self.path, self._rows_written, self._frames, len(self._agent_kind),
             sum(self._dropped.values()),
