@@ -32,19 +32,14 @@ _BLOCK = typer.Option(
 )
 
 
-def _quiet() -> bool:
-    import click
-
-    ctx = click.get_current_context(silent=True)
-    root = ctx.find_root() if ctx is not None else None
-    return bool(root is not None and root.params.get("quiet"))
-
-
-def _run(src: Path, out: Path, fmt: str, goals: str | None, on_bad: str, **opts: Any) -> None:
+def _run(
+    ctx: typer.Context, src: Path, out: Path, fmt: str, goals: str | None, on_bad: str,
+    **opts: Any,
+) -> None:
     from hsitool.ingest.convert import convert
 
     summary = convert(src, out, fmt=fmt, goals=goals, on_bad=on_bad, **opts)
-    if not _quiet():
+    if not ctx.find_root().params.get("quiet"):
         dropped = ", ".join(f"{k}={v}" for k, v in sorted(summary.dropped.items())) or "none"
         typer.echo(
             f"{summary.path}: read {summary.rows_read}, wrote {summary.rows_written} states, "
@@ -55,6 +50,7 @@ def _run(src: Path, out: Path, fmt: str, goals: str | None, on_bad: str, **opts:
 
 @ingest_app.command("thor")
 def thor(
+    ctx: typer.Context,
     src: Path = typer.Argument(..., help="THÖR run: Qualisys marker .tsv or MATLAB .mat."),
     output: Path = _OUT,
     goals: str | None = _GOALS,
@@ -71,12 +67,13 @@ def thor(
 
     Example: hsitool ingest thor Exp_1_run_1.tsv -o Exp_1_run_1.mcap --goals thor-exp1
     """
-    _run(src, output, "thor", goals, on_bad, goals_units=goals_units, keep_bodies=keep_bodies,
+    _run(ctx, src, output, "thor", goals, on_bad, goals_units=goals_units, keep_bodies=keep_bodies,
          dataset=dataset, run=run, block_bytes=block_bytes)
 
 
 @ingest_app.command("thor-magni")
 def thor_magni(
+    ctx: typer.Context,
     src: Path = typer.Argument(..., help="THÖR-MAGNI recording CSV (16 header rows)."),
     output: Path = _OUT,
     goals: str | None = _GOALS,
@@ -90,12 +87,13 @@ def thor_magni(
 
     Example: hsitool ingest thor-magni THOR-Magni_120522_SC1A_R1.csv -o sc1a_r1.mcap
     """
-    _run(src, output, "thor-magni", goals, on_bad, goals_units=goals_units, dataset=dataset,
+    _run(ctx, src, output, "thor-magni", goals, on_bad, goals_units=goals_units, dataset=dataset,
          run=run, block_bytes=block_bytes)
 
 
 @ingest_app.command("atc")
 def atc(
+    ctx: typer.Context,
     src: Path = typer.Argument(..., help="ATC day file atc-YYYYMMDD.csv (no header, 8 columns)."),
     output: Path = _OUT,
     goals: str | None = _GOALS,
@@ -109,12 +107,13 @@ def atc(
 
     Example: hsitool ingest atc atc-20121114.csv -o atc-20121114.mcap --goals atc
     """
-    _run(src, output, "atc", goals, on_bad, goals_units=goals_units, dataset=dataset, run=run,
+    _run(ctx, src, output, "atc", goals, on_bad, goals_units=goals_units, dataset=dataset, run=run,
          block_bytes=block_bytes)
 
 
 @ingest_app.command("csv")
 def csv(
+    ctx: typer.Context,
     src: Path = typer.Argument(..., help="Long-format track file, one row per agent-sample."),
     output: Path = _OUT,
     time: str = typer.Option(..., "--time", help="Time column (name or 0-based index)."),
@@ -153,7 +152,7 @@ def csv(
     --vx 5 --vy 7 --time-scale 0.0667 --dataset eth --run seq_eth -o seq_eth.mcap
     """
     _run(
-        src, output, "csv", goals, on_bad, goals_units=goals_units, time=time, id=id, x=x, y=y,
+        ctx, src, output, "csv", goals, on_bad, goals_units=goals_units, time=time, id=id, x=x, y=y,
         z=z, vx=vx, vy=vy, heading=heading, kind_col=kind_col, kind=kind, units=units, sep=sep,
         time_scale=time_scale, header=header, sort=sort, dataset=dataset, run=run,
         block_bytes=block_bytes,

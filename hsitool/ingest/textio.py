@@ -170,17 +170,21 @@ def iter_blocks(
         include_columns=list(include),
         strings_can_be_null=False,
     )
+    empty = pa.table(
+        {n: pa.array([], type=types.get(n, pa.string())) for n in include}
+    )
     line = first_line
     for raw, consumed in _read_lines_blocks(path, start_offset, max(block_bytes, 1024)):
         n_lines = raw.count(b"\n") + (0 if raw.endswith(b"\n") else 1)
         if whitespace:
             raw = _WS_RUNS.sub(b",", _WS_EDGES.sub(b"", raw.replace(b"\r", b"")))
-        block = Block(path=path, table=pa.table({}), first_line=line, raw=raw)
+        block = Block(path=path, table=empty, first_line=line, raw=raw)
         try:
-            block.table = pcsv.read_csv(
-                pa.py_buffer(raw), read_options=read_opts, parse_options=parse_opts,
-                convert_options=conv_opts,
-            )
+            if raw.strip():
+                block.table = pcsv.read_csv(
+                    pa.py_buffer(raw), read_options=read_opts, parse_options=parse_opts,
+                    convert_options=conv_opts,
+                )
         except (pa.ArrowInvalid, pa.ArrowTypeError) as err:
             bad = _diagnose(raw, line, names, types, delim)
             if not bad:
@@ -194,10 +198,11 @@ def iter_blocks(
             block.lines = [line + i for i in range(len(parts)) if line + i not in drop]
             block.raw = b"\n".join(parts[n - line] for n in block.lines)
             try:
-                block.table = pcsv.read_csv(
-                    pa.py_buffer(block.raw), read_options=read_opts,
-                    parse_options=parse_opts, convert_options=conv_opts,
-                )
+                if block.raw.strip():
+                    block.table = pcsv.read_csv(
+                        pa.py_buffer(block.raw), read_options=read_opts,
+                        parse_options=parse_opts, convert_options=conv_opts,
+                    )
             except (pa.ArrowInvalid, pa.ArrowTypeError) as err2:
                 raise InputError(path, f"cannot parse ({err2})", line=line) from err2
         yield block
