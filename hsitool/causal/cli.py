@@ -1,9 +1,158 @@
-"""CLI commands of the causal stage (filled in by its issue)."""
+"""CLI commands of the causal stage: ``discover`` and ``predict`` (thin wrappers)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Annotated
+
 import typer
+
+__all__ = ["register", "split_list"]
+
+
+def split_list(value: str | None) -> list[str] | None:
+    """``"a,b, c"`` -> ``["a", "b", "c"]``; empty -> None."""
+    if not value:
+        return None
+    items = [v.strip() for v in value.split(",") if v.strip()]
+    return items or None
+
+
+def discover_cmd(
+    features_dir: Annotated[
+        Path, typer.Argument(help="Features folder (hsitool features output).")
+    ],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Output folder GRAPH_DIR.")],
+    vars_: Annotated[
+        str | None,
+        typer.Option("--vars", help="Comma-separated variables (default: the scenario's)."),
+    ] = None,
+    test: Annotated[
+        str, typer.Option("--test", help="gpdc | gpdc-fast | parcorr | cmiknn.")
+    ] = "gpdc",
+    tau_min: Annotated[int, typer.Option("--tau-min", help="Smallest lag (>= 1).")] = 1,
+    tau_max: Annotated[int, typer.Option("--tau-max", help="Largest lag.")] = 1,
+    alpha: Annotated[
+        float, typer.Option("--alpha", help="Significance level of the MCI step.")
+    ] = 0.05,
+    pc_alpha: Annotated[
+        float, typer.Option("--pc-alpha", help="Significance of the PC step.")
+    ] = 0.05,
+    agents: Annotated[
+        str | None, typer.Option("--agents", help="Comma-separated agent ids.")
+    ] = None,
+    only_kept: Annotated[
+        bool,
+        typer.Option("--only-kept/--all", help="Use only rows kept by subsampling, or all rows."),
+    ] = True,
+    forbid: Annotated[
+        list[str] | None, typer.Option("--forbid", help="Forbid a link SRC->DST (repeat).")
+    ] = None,
+    require: Annotated[
+        list[str] | None, typer.Option("--require", help="Require a link SRC->DST (repeat).")
+    ] = None,
+    bootstrap: Annotated[
+        int, typer.Option("--bootstrap", help="Bootstrap resamples for confidence.")
+    ] = 0,
+    block_length: Annotated[
+        int, typer.Option("--block-length", help="Bootstrap block length.")
+    ] = 20,
+    seed: Annotated[int, typer.Option("--seed", help="Random seed.")] = 0,
+    standardise: Annotated[
+        bool,
+        typer.Option("--standardise/--no-standardise", help="z-score variables (pooled) first."),
+    ] = True,
+    max_samples: Annotated[
+        int | None,
+        typer.Option("--max-samples", help="Cap the samples analysed (evenly spread blocks)."),
+    ] = None,
+    min_length: Annotated[int, typer.Option("--min-length", help="Shortest usable series.")] = 10,
+    skip_bad_agents: Annotated[
+        bool,
+        typer.Option(
+            "--skip-bad-agents", help="Leave out agents with constant or too short series."
+        ),
+    ] = False,
+) -> None:
+    """Discover the lagged causal graph of a features folder with PCMCI.
+
+    Writes graph.json, graph.png (paper style), graph.md and manifest.json into GRAPH_DIR.
+
+    Example: hsitool discover out/features -o out/graph --test gpdc --bootstrap 20
+    """
+    from hsitool.causal.discover import run_discover
+
+    graph = run_discover(
+        features_dir,
+        out,
+        variables=split_list(vars_),
+        test=test,
+        tau_min=tau_min,
+        tau_max=tau_max,
+        alpha=alpha,
+        pc_alpha=pc_alpha,
+        agents=split_list(agents),
+        only_kept=only_kept,
+        forbid=forbid or (),
+        require=require or (),
+        bootstrap=bootstrap,
+        block_length=block_length,
+        seed=seed,
+        standardise=standardise,
+        max_samples=max_samples,
+        min_length=min_length,
+        skip_bad_agents=skip_bad_agents,
+    )
+    links = ", ".join(f"{x.source}->{x.target}" for x in graph.links) or "none"
+    typer.echo(f"{out / 'graph.json'}: links {links}; auto {', '.join(graph.autodependency)}")
+
+
+def predict_cmd(
+    features_dir: Annotated[
+        Path, typer.Argument(help="Features folder (hsitool features output).")
+    ],
+    graph: Annotated[Path, typer.Option("--graph", "-g", help="graph.json from hsitool discover.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Output folder PRED_DIR.")],
+    train_fraction: Annotated[
+        float,
+        typer.Option(
+            "--train-fraction", help="Share of each series (time order) used for training."
+        ),
+    ] = 0.7,
+    horizon: Annotated[
+        int, typer.Option("--horizon", help="Steps ahead (predictions fed back).")
+    ] = 1,
+    max_train: Annotated[
+        int | None, typer.Option("--max-train", help="Cap on training samples (evenly spaced).")
+    ] = 2000,
+    gp: Annotated[str, typer.Option("--gp", help="exact (scikit-learn) | fast.")] = "exact",
+    seed: Annotated[int, typer.Option("--seed", help="Random seed.")] = 0,
+) -> None:
+    """Predict each variable from its causal parents vs from all variables (GPR) and score NMAE.
+
+    Writes metrics.json, metrics.md (Table 1 form), traces.parquet, nmae.png, trace_<var>.png.
+
+    Example: hsitool predict out/features --graph out/graph/graph.json -o out/predict
+    """
+    from hsitool.causal.predict import run_predict
+
+    result = run_predict(
+        features_dir,
+        graph,
+        out,
+        train_fraction=train_fraction,
+        horizon=horizon,
+        max_train=max_train,
+        gp=gp,
+        seed=seed,
+    )
+    typer.echo(
+        f"{out / 'metrics.json'}: mean NMAE causal {result.mean['causal']:.4f}, "
+        f"non-causal {result.mean['non_causal']:.4f}"
+    )
 
 
 def register(app: typer.Typer) -> None:
-    """Add this stage's commands to the main app."""
+    """Add ``discover`` and ``predict`` to the main app."""
+    app.command("discover")(discover_cmd)
+    app.command("predict")(predict_cmd)

@@ -309,7 +309,11 @@ def block_bootstrap(
 
 def to_dataframe(datasets: Sequence[np.ndarray], variables: Sequence[str]) -> DataFrame:
     """A tigramite multiple-dataset ``DataFrame`` of the given arrays (time x variables)."""
+    import warnings
+
     from tigramite.data_processing import DataFrame
 
     data = {i: np.ascontiguousarray(x, dtype=np.float64) for i, x in enumerate(datasets)}
-    return DataFrame(data, analysis_mode="multiple", var_names=list(variables))
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*just a single dataset.*")
+        return DataFrame(data, analysis_mode="multiple", var_names=list(variables))

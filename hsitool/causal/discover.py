@@ -17,7 +17,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
-from hsitool.causal.citests import make_test
+from hsitool.causal.citests import TEST_NAMES, make_test
 from hsitool.causal.data import (
     SeriesSet,
     block_bootstrap,
@@ -101,12 +101,19 @@ def _run_pcmci(
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ConvergenceWarning)
         try:
-            results = pcmci.run_pcmci(
+            # run_pcmci = run_pc_stable + run_mci; split so that a required link ('-->') is a
+            # fixed parent in the PC step yet still tested in MCI (tigramite would give it
+            # p = 0, value = 1 untested).
+            parents = pcmci.run_pc_stable(
+                link_assumptions=assumptions, tau_min=tau_min, tau_max=tau_max, pc_alpha=pc_alpha
+            )
+            tested = {j: {k: "-?>" for k in links} for j, links in assumptions.items()}
+            results = pcmci.run_mci(
+                link_assumptions=tested,
                 tau_min=tau_min,
                 tau_max=tau_max,
-                pc_alpha=pc_alpha,
+                parents=parents,
                 alpha_level=alpha,
-                link_assumptions=assumptions,
             )
         except (ValueError, np.linalg.LinAlgError) as err:
             raise CausalError(f"PCMCI failed ({test}): {err}") from err
@@ -148,6 +155,8 @@ def discover(
     analysed (evenly spread blocks; GPDC costs ~T^3). The result is a pure function of the data
     and the parameters.
     """
+    if test not in TEST_NAMES:
+        raise CausalError(f"unknown test '{test}' (choose from {', '.join(TEST_NAMES)})")
     if tau_min < 1:
         raise CausalError("tau_min must be at least 1: contemporaneous links are not supported")
     if tau_max < tau_min:

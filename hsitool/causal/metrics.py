@@ -1,9 +1,9 @@
 """Prediction error metrics: NMAE (the paper's), MAE, RMSE.
 
 ``NMAE(y, yhat) = mean(|y - yhat|) / mean(y)`` exactly as in Castri et al. (2022): the
-denominator is the signed mean of the actual values. When ``|mean(y)|`` is small against the
-spread of ``y`` (e.g. an angle wrapped to [-pi, pi]) the metric is meaningless; such variables are
-flagged (``near_zero_mean``) and a note is logged and recorded.
+denominator is the signed mean of the actual values. When ``mean(y)`` is not clearly positive
+(``mean(y) < NEAR_ZERO * std(y)``, e.g. an angle wrapped to [-pi, pi]) the metric is
+meaningless; such variables are flagged (``near_zero_mean``) and a note is logged and recorded.
 """
 
 from __future__ import annotations
@@ -17,8 +17,8 @@ __all__ = ["NEAR_ZERO", "error_metrics", "mae", "near_zero_mean", "nmae", "rmse"
 
 log = logging.getLogger(__name__)
 
-#: ``|mean(y)|`` below this share of ``std(y)`` (or below 1e-12) makes NMAE meaningless.
-NEAR_ZERO = 0.1
+#: ``mean(y)`` below this share of ``std(y)`` (or not above 1e-12) makes NMAE meaningless.
+NEAR_ZERO = 0.5
 
 
 def _pair(y: np.ndarray, yhat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -54,10 +54,10 @@ def nmae(y: np.ndarray, yhat: np.ndarray) -> float:
 
 
 def near_zero_mean(y: np.ndarray, *, threshold: float = NEAR_ZERO) -> bool:
-    """True when ``|mean(y)| < threshold * std(y)`` (or ~0): NMAE then says little."""
+    """True when ``mean(y) < threshold * std(y)`` (or ``<= 1e-12``): NMAE then says little."""
     a = np.asarray(y, dtype=np.float64).ravel()
-    m = abs(float(np.mean(a)))
-    return m < 1e-12 or m < threshold * float(np.std(a))
+    m = float(np.mean(a))
+    return m <= 1e-12 or m < threshold * float(np.std(a))
 
 
 def error_metrics(y: np.ndarray, yhat: np.ndarray) -> dict[str, float]:

@@ -26,7 +26,7 @@ __all__ = ["draw_graph", "draw_nmae", "draw_trace"]
 
 CAUSAL_COLOUR = "#1f77b4"
 NON_CAUSAL_COLOUR = "#ff7f0e"
-_NODE_R = 0.17
+_NODE_R = 0.2
 
 
 def _figure(width: float, height: float) -> Figure:
@@ -60,7 +60,14 @@ def draw_graph(graph: CausalGraph, path: str | Path, *, title: str | None = None
 
     fig = _figure(5.5, 5.5)
     ax = fig.add_subplot(1, 1, 1)
+    ax.set_position((0.04, 0.08, 0.92, 0.84))
     pos = _layout(graph.variables)
+    xs = [p[0] for p in pos.values()]
+    ys = [p[1] for p in pos.values()]
+    half = max(max(xs) - min(xs), max(ys) - min(ys)) / 2 + 0.5
+    cx, cy = (max(xs) + min(xs)) / 2, (max(ys) + min(ys)) / 2
+    points_per_unit = 0.92 * 5.5 * 72 / (2 * half)
+    shrink = _NODE_R * points_per_unit + 2
     max_cross = max([abs(x.strength) for x in graph.links] + [1e-9])
     pairs: dict[tuple[str, str], list[Any]] = {}
     for link in graph.links:
@@ -75,11 +82,11 @@ def draw_graph(graph: CausalGraph, path: str | Path, *, title: str | None = None
             (x2, y2),
             connectionstyle=f"arc3,rad={rad}",
             arrowstyle="-|>",
-            mutation_scale=12 + 2 * width,
+            mutation_scale=10 + 1.5 * width,
             linewidth=width,
             color="#404040",
-            shrinkA=_NODE_R * 115,
-            shrinkB=_NODE_R * 115,
+            shrinkA=shrink,
+            shrinkB=shrink,
             zorder=1,
         )
         ax.add_patch(arrow)
@@ -114,15 +121,20 @@ def draw_graph(graph: CausalGraph, path: str | Path, *, title: str | None = None
                 zorder=2,
             )
         )
-        ax.text(x, y + 0.03, name, ha="center", va="center", fontsize=12, weight="bold", zorder=4)
+        ax.text(x, y + 0.05, name, ha="center", va="center", fontsize=11, weight="bold", zorder=4)
         label = f"{auto.strength:.2f}" if auto else "-"
-        ax.text(x, y - 0.07, label, ha="center", va="center", fontsize=9, zorder=4)
-    ax.set_xlim(-1.45, 1.45)
-    ax.set_ylim(-1.45, 1.45)
+        ax.text(x, y - 0.08, label, ha="center", va="center", fontsize=9, zorder=4)
+    ax.set_xlim(cx - half, cx + half)
+    ax.set_ylim(cy - half, cy + half)
     ax.set_aspect("equal")
     ax.axis("off")
+    lags = (
+        f"lag {graph.tau_min}"
+        if graph.tau_min == graph.tau_max
+        else f"lags {graph.tau_min}-{graph.tau_max}"
+    )
     ax.set_title(
-        title or f"PCMCI ({graph.test}), lag {graph.tau_min}-{graph.tau_max}, alpha {graph.alpha}",
+        title or f"PCMCI ({graph.test}), {lags}, alpha {graph.alpha}",
         fontsize=10,
     )
     fig.text(

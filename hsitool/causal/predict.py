@@ -28,7 +28,7 @@ import pyarrow as pa
 from hsitool.causal.data import Series, build_series, load_table
 from hsitool.causal.graph import CausalGraph
 from hsitool.causal.metrics import error_metrics, near_zero_mean
-from hsitool.causal.regress import Regressor, make_regressor
+from hsitool.causal.regress import GP_KINDS, Regressor, make_regressor
 from hsitool.errors import CausalError
 
 __all__ = ["PredictionResult", "VariableResult", "predict", "run_predict"]
@@ -172,6 +172,8 @@ def predict(
         raise CausalError("train_fraction must lie in (0, 1)")
     if horizon < 1:
         raise CausalError("horizon must be at least 1")
+    if gp not in GP_KINDS:
+        raise CausalError(f"unknown gp '{gp}' (choose from {', '.join(GP_KINDS)})")
     if max_train is not None and max_train < 2:
         raise CausalError("max_train must be at least 2")
     g = graph if isinstance(graph, CausalGraph) else CausalGraph.read(graph)
@@ -225,8 +227,8 @@ def predict(
         )
         if zero:
             note = (
-                f"{v}: mean of the actual values ({np.mean(actual):.4g}) is near zero against "
-                f"their spread ({np.std(actual):.4g}); its NMAE is not meaningful"
+                f"{v}: mean of the actual values ({np.mean(actual):.4g}) is near zero or negative "
+                f"against their spread ({np.std(actual):.4g}); its NMAE is not meaningful"
             )
             log.warning(note)
             notes.append(note)

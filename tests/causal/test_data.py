@@ -1,0 +1,91 @@
+"""Features table -> contiguous series: gaps, too-short and constant series, standardisation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pyarrow as pa
+import pytest
+
+from hsitool.causal.data import block_bootstrap, build_series, cap_samples
+from hsitool.errors import CausalError
+
+
+def _table(agent_values: dict[str, np.ndarray], segments: dict[str, np.ndarray] | None = None):
+    rows: dict[str, list[object]] = {"t": [], "agent_id": [], "segment": [], "a": [], "b": []}
+    rng = np.random.default_rng(1)
+    for agent, a in agent_values.items():
+        n = len(a)
+        rows["t"] += list(np.arange(n) * 0.1)
+        rows["agent_id"] += [agent] * n
+        seg = segments[agent] if segments and agent in segments else np.zeros(n, np.int32)
+        rows["segment"] += list(seg)
+        rows["a"] += list(a)
+        rows["b"] += list(rng.normal(size=n))
+    return pa.table(
+        {
+            "t": pa.array(rows["t"], pa.float64()),
+            "agent_id": pa.array(rows["agent_id"], pa.string()),
+            "segment": pa.array(rows["segment"], pa.int32()),
+            "a": pa.array(rows["a"], pa.float64()),
+            "b": pa.array(rows["b"], pa.float64()),
+        }
+    )
+
+
+def test_segments_and_missing_values_split_series() -> None:
+    a = np.arange(60, dtype=float)
+    a[25] = np.nan
+    seg = np.r_[np.zeros(40, np.int32), np.ones(20, np.int32)]
+    out = build_series(_table({"p": a}, {"p": seg}), ["a", "b"], min_length=10)
+    lengths = [len(s.t) for s in out.series]
+    assert lengths == [25, 14, 20]  # split at the NaN row and at the segment change
+    assert out.dropped == {"missing_rows": 1}
+    # no series contains values from both sides of a gap
+    assert all(np.all(np.diff(s.values[:, 0]) == 1.0) for s in out.series)
+
+
+def test_short_fragments_dropped_and_counted() -> None:
+    seg = np.r_[np.zeros(50, np.int32), np.ones(4, np.int32)]
+    out = build_series(_table({"p": np.arange(54.0)}, {"p": seg}), ["a", "b"], min_length=10)
+    assert [len(s.t) for s in out.series] == [50]
+    assert out.dropped["short_series"] == 1 and out.dropped["short_series_rows"] == 4
+
+
+def test_too_short_agent_rejected_naming_it() -> None:
+    table = _table({"long one": np.arange(50.0), "tiny": np.arange(5.0)})
+    with pytest.raises(CausalError, match=r"agent 'tiny'.*longest 5"):
+        build_series(table, ["a", "b"], min_length=10)
+    out = build_series(table, ["a", "b"], min_length=10, skip_bad_agents=True)
+    assert out.agents == ["long one"] and out.skipped_agents == ["tiny"]
+
+
+def test_constant_series_rejected_naming_agent_and_variable() -> None:
+    table = _table({"walker": np.arange(50.0), "statue": np.full(50, 2.0)})
+    with pytest.raises(CausalError, match="agent 'statue': variable 'a' is constant"):
+        build_series(table, ["a", "b"])
+
+
+def test_standardise_pools_over_series() -> None:
+    out = build_series(
+        _table({"p": np.arange(50.0), "q": np.arange(50.0) + 100}), ["a", "b"], standardise=True
+    )
+    stacked = np.concatenate([s.values for s in out.series])
+    assert np.allclose(stacked.mean(axis=0), 0) and np.allclose(stacked.std(axis=0), 1)
+    assert out.mean is not None and out.mean[0] == pytest.approx(74.5)
+
+
+def test_cap_samples_spreads_blocks_over_time() -> None:
+    out = build_series(_table({"p": np.arange(1000.0)}), ["a", "b"])
+    capped = cap_samples(out, 300, block=50)
+    assert capped.n_samples <= 300 and len(capped.series) == 6
+    starts = [s.values[0, 0] for s in capped.series]
+    assert starts[0] == 0 and starts[-1] >= 800  # whole span represented
+    assert all(np.all(np.diff(s.values[:, 0]) == 1.0) for s in capped.series)
+
+
+def test_block_bootstrap_is_seeded_and_keeps_blocks_contiguous() -> None:
+    out = build_series(_table({"p": np.arange(200.0), "q": np.arange(100.0)}), ["a", "b"])
+    r1 = block_bootstrap(out, np.random.default_rng(3), block=20, min_length=10)
+    r2 = block_bootstrap(out, np.random.default_rng(3), block=20, min_length=10)
+    assert all(np.array_equal(x, y) for x, y in zip(r1, r2, strict=True))
+    assert all(len(x) == 20 and np.all(np.diff(x[:, 0]) == 1.0) for x in r1)

@@ -1,0 +1,152 @@
+"""Causal vs non-causal GPR prediction: identities, split, horizon, artefacts."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pyarrow.compute as pc
+import pyarrow.parquet as pq
+import pytest
+from conftest import simulate_scm
+
+from hsitool.causal import AutoLink, CausalGraph, Link, predict, run_predict
+from hsitool.errors import CausalError
+
+NAMES = ["theta_g", "d_g", "v"]
+
+
+def _graph(links: list[tuple[str, str]], auto: list[str]) -> CausalGraph:
+    return CausalGraph(
+        variables=NAMES,
+        tau_min=1,
+        tau_max=1,
+        test="parcorr",
+        alpha=0.05,
+        links=[Link(s, d, 1, 0.3, 0.001) for s, d in links],
+        autodependency={v: AutoLink(1, 0.5, 0.0) for v in auto},
+        params={"only_kept": True},
+    )
+
+
+def _trace(result: object, variable: str) -> dict[str, np.ndarray]:
+    traces = result.traces  # type: ignore[attr-defined]
+    part = traces.filter(pc.equal(traces.column("variable"), variable))
+    return {k: part.column(k).to_numpy() for k in ("actual", "causal", "non_causal")}
+
+
+def test_full_parent_set_gives_identical_predictions_and_no_parents_the_mean() -> None:
+    table = simulate_scm("human-goal", seed=0, length=120)
+    graph = _graph([("theta_g", "d_g"), ("v", "d_g")], auto=["d_g", "v"])
+    result = predict(table, graph, max_train=150)
+    d = _trace(result, "d_g")
+    assert np.array_equal(d["causal"], d["non_causal"])
+    assert result.variables["d_g"].same_model
+    assert result.variables["d_g"].causal == result.variables["d_g"].non_causal
+    # theta_g has no parents: the causal predictor is the training mean (a constant)
+    theta = _trace(result, "theta_g")
+    assert np.ptp(theta["causal"]) == 0.0
+    assert not np.array_equal(theta["causal"], theta["non_causal"])
+    assert any("theta_g: no causal parents" in n for n in result.notes)
+    assert result.variables["v"].parents == [("v", 1)] and not result.variables["v"].same_model
+
+
+def test_metrics_match_the_traces_and_the_mean() -> None:
+    table = simulate_scm("human-goal", seed=1, length=120)
+    result = predict(table, _graph([("d_g", "v")], auto=NAMES), max_train=150)
+    for v in NAMES:
+        tr = _trace(result, v)
+        expect = np.mean(np.abs(tr["actual"] - tr["causal"])) / np.mean(tr["actual"])
+        assert result.variables[v].causal["nmae"] == pytest.approx(expect)
+    assert result.mean["causal"] == pytest.approx(
+        np.mean([result.variables[v].causal["nmae"] for v in NAMES])
+    )
+
+
+def test_split_is_per_series_in_time_order_and_max_train_caps() -> None:
+    table = simulate_scm("human-goal", seed=0, length=100, n_agents=3)
+    result = predict(table, _graph([], auto=NAMES), train_fraction=0.6, max_train=100)
+    s = result.split
+    # each series: 99 lagged samples -> floor(0.6 * 99) = 59 train, 40 test
+    assert s["n_series"] == 3 and s["n_train"] == 3 * 59 and s["n_test"] == 3 * 40
+    assert s["n_train_used"] == 100
+    tr = result.traces.filter(pc.equal(result.traces.column("variable"), "v"))
+    for agent in ("agent 0", "agent 1", "agent 2"):
+        times = tr.filter(pc.equal(tr.column("agent_id"), agent)).column("t").to_numpy()
+        assert times.min() == pytest.approx(60 * 0.1)  # test part = the last 40 steps
+
+
+def test_horizon_rolls_predictions_forward() -> None:
+    table = simulate_scm("human-goal", seed=0, length=120)
+    graph = _graph([("theta_g", "d_g"), ("v", "d_g"), ("d_g", "v")], auto=NAMES)
+    one = predict(table, graph, max_train=150)
+    three = predict(table, graph, horizon=3, max_train=150)
+    assert three.split["n_test"] == one.split["n_test"]
+    # an AR-like process: errors grow with the horizon
+    assert three.mean["causal"] > one.mean["causal"]
+    assert three.mean["non_causal"] > one.mean["non_causal"]
+
+
+def test_run_predict_writes_all_artefacts(
+    make_features: Callable[..., Path], tmp_path: Path
+) -> None:
+    features = make_features("human-goal", seed=2, length=120)
+    graph = _graph([("theta_g", "d_g"), ("v", "d_g"), ("d_g", "v")], auto=NAMES)
+    graph.write(tmp_path / "graph.json")
+    out = tmp_path / "pred"
+    run_predict(features, tmp_path / "graph.json", out, max_train=150)
+    doc = json.loads((out / "metrics.json").read_text())
+    assert set(doc["variables"]) == set(NAMES)
+    for v in NAMES:
+        entry = doc["variables"][v]
+        assert set(entry["causal"]) == {"nmae", "mae", "rmse"} == set(entry["non_causal"])
+    assert doc["variables"]["v"]["parents"] == ["d_g", "v"]
+    assert set(doc["mean"]) == {"causal", "non_causal"} and doc["split"]["train_fraction"] == 0.7
+    traces = pq.read_table(out / "traces.parquet")
+    assert {"t", "agent_id", "variable", "actual", "causal", "non_causal"} <= set(
+        traces.column_names
+    )
+    md = (out / "metrics.md").read_text()
+    assert "| Non-causal |" in md and "| Causal |" in md
+    for name in ["nmae.png", *(f"trace_{v}.png" for v in NAMES)]:
+        assert (out / name).read_bytes()[:4] == b"\x89PNG"
+    assert json.loads((out / "manifest.json").read_text())["stage"] == "predict"
+    # same input and seed -> same metrics
+    run_predict(features, tmp_path / "graph.json", tmp_path / "pred2", max_train=150)
+    assert (tmp_path / "pred2" / "metrics.json").read_text() == (out / "metrics.json").read_text()
+
+
+def test_near_zero_mean_is_flagged() -> None:
+    table = simulate_scm("human-goal", seed=0, length=120)
+    theta = table.column("theta_g").to_numpy()
+    table = table.set_column(
+        0 + table.column_names.index("theta_g"), "theta_g", [theta - theta.mean()]
+    )
+    result = predict(table, _graph([], auto=NAMES), max_train=100)
+    assert result.variables["theta_g"].near_zero_mean
+    assert any("theta_g: mean of the actual values" in n for n in result.notes)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"train_fraction": 1.0}, "train_fraction"),
+        ({"horizon": 0}, "horizon"),
+        ({"gp": "svm"}, "unknown gp"),
+    ],
+)
+def test_bad_options(kwargs: dict[str, object], message: str) -> None:
+    with pytest.raises(CausalError, match=message):
+        predict(simulate_scm("human-goal", seed=0, length=50), _graph([], NAMES), **kwargs)  # type: ignore[arg-type]
+
+
+def test_fast_gp_option() -> None:
+    pytest.importorskip("hsitool.causal.fastgp")
+    table = simulate_scm("human-goal", seed=0, length=150)
+    graph = _graph([("theta_g", "d_g"), ("v", "d_g"), ("d_g", "v")], auto=NAMES)
+    exact = predict(table, graph, max_train=200)
+    fast = predict(table, graph, max_train=200, gp="fast")
+    assert fast.params["gp"] == "fast"
+    assert fast.mean["causal"] == pytest.approx(exact.mean["causal"], rel=0.1)
