@@ -20,6 +20,7 @@ from hsitool.ingest.schema import (
     TRACK_SCHEMA,
     TRACKS_TOPIC,
     custom_messages,
+    seconds_to_ns,
 )
 
 __all__ = [
@@ -149,15 +150,18 @@ def iter_frames(
     """Yield ``(t, points)`` per time step; ``points`` has :data:`POINT_DTYPE`."""
     kw: dict[str, Any] = {"log_time_order": True}
     if start is not None:
-        kw["starting_at"] = int(round(start * 1e9))
+        kw["starting_at"] = seconds_to_ns(start)
     if end is not None:
-        kw["ending_before"] = int(round(end * 1e9))
+        kw["ending_before"] = seconds_to_ns(end)
     for _ch, msg in _iter_raw(path, topics or [TRACKS_TOPIC], **kw):
         try:
             _stamp, pts = _decode_points(msg.data)
         except Exception as err:  # protobuf DecodeError and layout errors
             raise InputError(path, f"bad /tracks message at log_time {msg.log_time} ({err})") from err
-        yield msg.log_time / 1e9, pts
+        stamp = msg.log_time
+        # microsecond stamps (the writer's rounding) convert exactly: µs / 1e6 is the double
+        # nearest the decimal time, as the source's text parsed
+        yield (stamp // 1000) / 1e6 if stamp % 1000 == 0 else stamp / 1e9, pts
 
 
 def read_tracks(

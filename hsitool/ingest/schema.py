@@ -34,6 +34,7 @@ __all__ = [
     "TRACKS_TOPIC",
     "TRACK_SCHEMA",
     "custom_messages",
+    "seconds_to_ns",
 ]
 
 SCHEMA_VERSION = "1"
@@ -81,6 +82,15 @@ GOAL_SCHEMA = pa.schema(
         pa.field("radius", pa.float64(), nullable=False),
     ]
 )
+
+
+def seconds_to_ns(t: float) -> int:
+    """Log time of ``t`` seconds: integer nanoseconds rounded to the microsecond.
+
+    Rounding to the microsecond makes unix times (1.3e9 s with millisecond decimals) map to
+    exact nanosecond stamps, and time filters in the reader use the same mapping.
+    """
+    return int(round(t * 1e6)) * 1000
 
 
 @functools.cache

@@ -35,6 +35,7 @@ from hsitool.ingest.schema import (
     TRACKS_TOPIC,
     custom_messages,
     file_descriptor_set,
+    seconds_to_ns,
 )
 
 __all__ = ["Obstacle", "SourceInfo", "TrackWriter", "WriteSummary"]
@@ -275,7 +276,7 @@ class TrackWriter:
                 idx = len(self._agent_kind)
                 self._agents[agent_id] = idx
                 self._agent_kind.append(kind)
-                t0 = _to_ns(float(t_col[int(first_rows[local])].as_py()))
+                t0 = seconds_to_ns(float(t_col[int(first_rows[local])].as_py()))
                 msg = self._agent_cls(
                     index=idx, id=agent_id, kind=kind, source_name=_source_name(agent_id)
                 )
@@ -292,7 +293,7 @@ class TrackWriter:
             )
         if self._t_start is None:
             self._t_start = float(t[0])
-            self._write_static(_to_ns(float(t[0])))
+            self._write_static(seconds_to_ns(float(t[0])))
         agent = self._agent_indices(batch)
         starts = np.flatnonzero(np.r_[True, t[1:] != t[:-1]])
         ns = (np.round(t[starts] * 1e6).astype(np.int64) * 1000)
@@ -438,11 +439,6 @@ class TrackWriter:
 
 def _source_name(agent_id: str) -> str:
     return agent_id.rsplit("/", 1)[-1]
-
-
-def _to_ns(t: float) -> int:
-    """Seconds to integer nanoseconds, rounded to the microsecond (exact for unix times)."""
-    return int(round(t * 1e6)) * 1000
 
 
 def _concat(batches: list[pa.RecordBatch]) -> pa.RecordBatch:

@@ -1,0 +1,101 @@
+"""Produced logs open in real clients: the mcap reader with protobuf decoders, and Rerun."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pytest
+
+from hsitool.ingest import convert, read_tracks
+from hsitool.ingest.schema import POINT_DTYPE
+
+from . import rawfiles
+
+
+@pytest.fixture(scope="module")
+def atc_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    folder = tmp_path_factory.mktemp("clients")
+    src, _ = rawfiles.write_atc_csv(folder / "atc-20121114.csv")
+    out = folder / "atc.mcap"
+    convert(src, out, fmt="atc", goals="atc")
+    return out
+
+
+def test_standard_mcap_reader_decodes_every_message(atc_log: Path) -> None:
+    from mcap.reader import make_reader
+    from mcap_protobuf.decoder import DecoderFactory
+
+    topics: dict[str, int] = {}
+    points = 0
+    with open(atc_log, "rb") as fh:
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics is not None
+        for schema, channel, message, decoded in reader.iter_decoded_messages():
+            topics[channel.topic] = topics.get(channel.topic, 0) + 1
+            if channel.topic == "/tracks":
+                assert schema.name == "foxglove.PointCloud"
+                assert decoded.point_stride == POINT_DTYPE.itemsize
+                assert [f.name for f in decoded.fields] == list(POINT_DTYPE.names or ())
+                stamp = decoded.timestamp.seconds * 10**9 + decoded.timestamp.nanos
+                assert stamp == message.log_time
+                points += len(decoded.data) // decoded.point_stride
+            elif channel.topic == "/goals":
+                assert schema.name == "hsitool.Goal" and decoded.radius == 2.0
+        assert summary.statistics.message_count == sum(topics.values())
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+    assert set(topics) == {"/tracks", "/agents", "/goals"} and topics["/goals"] == 3
+    table = pa.Table.from_batches(list(read_tracks(atc_log)))
+    assert points == table.num_rows == int(meta["hsitool"]["rows_written"])
+    assert topics["/agents"] == len(set(table["agent_id"].to_pylist()))
+
+
+def test_time_range_reading(atc_log: Path) -> None:
+    full = pa.Table.from_batches(list(read_tracks(atc_log)))
+    t = full["t"].to_numpy()
+    lo, hi = float(t[20]), float(t[60])
+    part = pa.Table.from_batches(list(read_tracks(atc_log, start=lo, end=hi)))
+    pt = part["t"].to_numpy()
+    assert pt.min() == lo and pt.max() < hi
+    assert part.num_rows == int(((t >= lo) & (t < hi)).sum())
+
+
+def _rerun() -> Path:
+    exe = Path(sys.executable).with_name("rerun")
+    if not exe.exists():
+        pytest.skip("rerun CLI not installed next to the interpreter")
+    return exe
+
+
+def test_rerun_converts_log_with_agent_positions(atc_log: Path, tmp_path: Path) -> None:
+    exe = _rerun()
+    env = {**os.environ, **{k: str(tmp_path / "xdg") for k in (
+        "XDG_CONFIG_HOME", "XDG_DATA_HOME", "XDG_CACHE_HOME", "XDG_STATE_HOME")}}
+    rrd = tmp_path / "atc.rrd"
+    proc = subprocess.run([str(exe), "mcap", "convert", str(atc_log), "-o", str(rrd)],
+                          capture_output=True, text=True, env=env, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    stats = subprocess.run([str(exe), "rrd", "stats", str(rrd)], capture_output=True, text=True,
+                           env=env, timeout=120)
+    assert stats.returncode == 0 and "Points3D:positions" in stats.stdout
+
+    from rerun.chunk import RrdReader
+
+    positions = []
+    for chunk in RrdReader(rrd).stream():
+        if str(chunk.entity_path) != "/tracks":
+            continue
+        batch = chunk.to_record_batch()
+        if "Points3D:positions" in batch.schema.names:
+            for row in batch.column("Points3D:positions").to_pylist():
+                positions.extend(row or [])
+    got = np.array(positions, dtype=np.float64)
+    table = pa.Table.from_batches(list(read_tracks(atc_log)))
+    want = np.column_stack([table[c].to_numpy() for c in ("x", "y", "z")])
+    assert got.shape == want.shape
+    np.testing.assert_allclose(np.sort(got, axis=0), np.sort(want, axis=0), atol=1e-3)
