@@ -50,14 +50,11 @@ def open_client(
     """A Dask client: to ``scheduler`` when given, else to a new local cluster of ``workers``
     processes (default: one per core, at most one per task) with one thread each and BLAS /
     OpenMP pinned to one thread. Yields the client and its worker count."""
-    import dask
-
-    dist = _distributed()
     if scheduler is not None:
         if workers:
             log.warning("--workers is ignored with --scheduler: the cluster has its own workers")
         try:
-            client = dist.Client(scheduler, timeout="30s")
+            client = _distributed().Client(scheduler, timeout="30s")
         except (OSError, TimeoutError) as err:
             raise BatchError(f"cannot reach the Dask scheduler at {scheduler}: {err}") from err
         try:
@@ -66,6 +63,27 @@ def open_client(
             client.close()
         return
     n = workers if workers else max(1, min(os.cpu_count() or 1, n_tasks))
+    with _quiet_distributed():
+        yield from _local_client(n, retries)
+
+
+@contextlib.contextmanager
+def _quiet_distributed() -> Iterator[None]:
+    """Keep the in-process scheduler's start/stop chatter out of the user's terminal."""
+    _distributed()  # importing distributed configures its loggers: do it first
+    logger = logging.getLogger("distributed")
+    level = logger.level
+    logger.setLevel(max(level, logging.ERROR))
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
+
+
+def _local_client(n: int, retries: int) -> Iterator[tuple[Client, int]]:
+    import dask
+
+    dist = _distributed()
     env = {**dask.config.get("distributed.nanny.pre-spawn-environ", {}), **THREAD_ENV}
     config = {
         "distributed.scheduler.allowed-failures": retries,

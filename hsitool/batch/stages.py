@@ -188,7 +188,7 @@ STAGES: dict[str, Stage] = {
         _features,
         ("ingest",),
         ("hsitool.features:compute_features",),
-        ("log", "out_dir"),
+        ("log_path", "out_dir"),
     ),
     "discover": Stage(
         "discover",

@@ -169,10 +169,12 @@ def process_log(task: LogTask) -> dict[str, Any]:
                 artefacts.extend(outcome.artefacts)
                 if rows is None and outcome.rows is not None:
                     rows = outcome.rows
-                info[stage.name] = {
-                    **outcome.info,
-                    "seconds": round(time.perf_counter() - t0, 3),
+                facts = {  # paths inside the temporary folder mean nothing afterwards
+                    k: v
+                    for k, v in outcome.info.items()
+                    if not (isinstance(v, str) and str(work) in v)
                 }
+                info[stage.name] = {**facts, "seconds": round(time.perf_counter() - t0, 3)}
                 log.debug("%s: stage %s done", task.name, stage.name)
             current = "manifest"
             write_manifest(

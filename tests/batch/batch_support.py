@@ -102,3 +102,24 @@ def _slow(ctx: StageContext, options: dict[str, Any]) -> StageOutcome:
 STATS = Stage("stats", _track_stats, requires=("ingest",))
 CRASH_ONCE = Stage("crash_once", _crash_once)
 SLOW = Stage("slow", _slow)
+
+
+def write_sim_log(
+    path: Path,
+    *,
+    scenario: str = "human-goal",
+    seed: int = 0,
+    duration: float = 60.0,
+    rate: float = 10.0,
+    n_agents: int | None = None,
+) -> Path:
+    """A simulator log (known causal structure) written as a common-schema MCAP."""
+    from hsitool.sim import simulate
+
+    result = simulate(scenario, seed=seed, duration=duration, rate=rate, n_agents=n_agents)
+    source = SourceInfo("sim", path.name, "batch-tests", run=f"seed{seed}", frame_rate_hz=rate)
+    with TrackWriter(path, source, goals=result.goals) as w:
+        w.count_read(result.tracks.num_rows)
+        for batch in result.tracks.to_batches(max_chunksize=65536):
+            w.write_batch(batch)
+    return path
