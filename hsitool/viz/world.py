@@ -1,8 +1,9 @@
 """The spatial part of a recording: agents, their tracks, goals and static obstacles.
 
 Track batches arrive in time order (``hsitool.ingest.read_tracks``); each batch is split per agent
-and sent with one ``send_columns`` call per agent and batch, so the cost is proportional to the
-data, never one ``log`` call per sample. An agent that is absent for longer than the gap bound, or
+and the per-agent columns are buffered (at most ``flush_rows`` rows in all, so memory stays bounded)
+and sent with one ``send_columns`` call per agent and flush: the cost is proportional to the data,
+never one ``log`` call per sample. An agent that is absent for longer than the gap bound, or
 whose track ends, gets an empty row, so the viewer stops drawing it instead of freezing it at its
 last position. Tracks are decimated to a minimum point spacing and logged once as static line
 strips (one strip per continuous piece).
@@ -72,6 +73,8 @@ class _AgentState:
     last_xy: F64 | None = None
     pieces: list[list[F64]] = field(default_factory=list)
     rows: int = 0
+    buf: list[tuple[F64, I64, I64, F64]] = field(default_factory=list)
+    buffered: int = 0
 
 
 class WorldLogger:
@@ -86,6 +89,7 @@ class WorldLogger:
         agents: Sequence[str] | None = None,
         gap_s: float | None = None,
         track_spacing: float = 0.05,
+        flush_rows: int = 1 << 20,
     ) -> None:
         self.rec = rec
         self.axis = axis
@@ -97,6 +101,8 @@ class WorldLogger:
         self.states: dict[str, _AgentState] = {}
         self.rows = 0
         self.calls = 0
+        self.buffered = 0
+        self.flush_rows = flush_rows
 
     # ------------------------------------------------------------------ streaming
     def add_batch(self, batch: pa.RecordBatch) -> None:
@@ -145,31 +151,52 @@ class WorldLogger:
         # positions in ``t`` before which the agent was away for longer than the gap bound
         breaks = np.flatnonzero(np.diff(t) > gap) + 1
         lead = bool(np.isfinite(state.last_t) and t[0] - state.last_t > gap)
-        clear_t = list(t[breaks - 1] + dt)
-        clear_s = list(s[breaks - 1] + 1)
-        at: list[int] = breaks.tolist()
+        at = breaks
+        clear_t = t[breaks - 1] + dt
+        clear_s = s[breaks - 1] + 1
         if lead:
-            clear_t.insert(0, state.last_t + dt)
-            clear_s.insert(0, state.last_sample + 1)
-            at.insert(0, 0)
+            at = np.r_[0, breaks]
+            clear_t = np.r_[state.last_t + dt, clear_t]
+            clear_s = np.r_[state.last_sample + 1, clear_s]
         lengths = np.ones(len(t), dtype=np.int64)
         times, samples = t, s
-        if at:
-            idx = np.asarray(at, dtype=np.int64)
-            times = np.insert(t, idx, np.asarray(clear_t))
-            samples = np.insert(s, idx, np.asarray(clear_s, dtype=np.int64))
-            lengths = np.insert(lengths, idx, 0)
-        self.rec.send_columns(
-            entity("world", "agents", aid),
-            indexes=self.axis.columns(times, samples),
-            columns=rr.Points2D.columns(positions=xy).partition(lengths),
-            strict=True,
-        )
-        self.calls += 1
-        self._extend_track(state, xy, breaks, lead)
+        if len(at):
+            times = np.insert(t, at, clear_t)
+            samples = np.insert(s, at, clear_s.astype(np.int64))
+            lengths = np.insert(lengths, at, 0)
+        state.buf.append((times, samples, lengths, xy))
+        state.buffered += len(times)
+        self.buffered += len(times)
         state.last_t = float(t[-1])
         state.last_sample = int(s[-1])
         state.rows += len(t)
+        if self.buffered >= self.flush_rows:
+            self.flush()
+
+    def flush(self) -> None:
+        """Send every agent's buffered rows (one ``send_columns`` call per agent)."""
+        import rerun as rr
+
+        for aid, state in self.states.items():
+            if not state.buf:
+                continue
+            times = np.concatenate([b[0] for b in state.buf])
+            samples = np.concatenate([b[1] for b in state.buf])
+            lengths = np.concatenate([b[2] for b in state.buf])
+            xy = np.concatenate([b[3] for b in state.buf])
+            state.buf, state.buffered = [], 0
+            self.rec.send_columns(
+                entity("world", "agents", aid),
+                indexes=self.axis.columns(times, samples),
+                columns=rr.Points2D.columns(positions=xy).partition(lengths),
+                strict=True,
+            )
+            self.calls += 1
+            # data rows that follow an empty (gap) row start a new piece of track
+            after_clear = np.r_[False, lengths[:-1] == 0][lengths == 1]
+            starts = np.flatnonzero(after_clear)
+            self._extend_track(state, xy, starts[starts > 0], bool(after_clear[0]))
+        self.buffered = 0
 
     def _log_style(self, rr: Any, aid: str) -> None:
         style = self.styles.get(aid) or AgentStyle(aid, "object", agent_colour("object", 0), 0.2)
@@ -220,6 +247,7 @@ class WorldLogger:
         """End every agent's presence and log the tracks as static line strips."""
         import rerun as rr
 
+        self.flush()
         dt = self.frame_dt or 0.0
         last = self.axis.n_frames - 1
         for aid, state in self.states.items():
