@@ -11,7 +11,6 @@ file. Memory holds one open segment per agent (at most ``max_segment`` samples) 
 from __future__ import annotations
 
 import logging
-import math
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
@@ -19,7 +18,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pyarrow as pa
 import pyarrow.compute as pc
 
 from hsitool.atomic import atomic_dir
@@ -28,9 +26,10 @@ from hsitool.features.goals import GoalSet, read_goal_csv
 from hsitool.features.mining import GoalMiner
 from hsitool.features.obstacles import annotate_obstacles
 from hsitool.features.params import FeatureParams
-from hsitool.features.resample import SAMPLE_DTYPE, Resampler
+from hsitool.features.resample import Resampler
 from hsitool.features.segment import SegmentWriter
 from hsitool.features.store import FEATURES_SUBDIR, REPORT_NAME
+from hsitool.features.stream import AgentTable, FeatureStream
 
 __all__ = ["FeaturesSummary", "compute_features"]
 
@@ -124,59 +123,6 @@ def _resolve_goals(log_path: Path, p: FeatureParams, max_gap: float) -> tuple[Go
     return read_goal_csv(p.goals), "csv"
 
 
-class _Buffers:
-    """Per-agent lists of final samples waiting for their segment to close."""
-
-    def __init__(self, writer: SegmentWriter, resampler: Resampler, selected: np.ndarray) -> None:
-        self.writer = writer
-        self.resampler = resampler
-        self.selected = selected
-        self.parts: dict[int, list[np.ndarray]] = {}
-
-    def add(self, final: np.ndarray) -> None:
-        if len(final) == 0:
-            return
-        final = final[np.lexsort((final["k"], final["code"]))]
-        final = final[self.selected[final["code"]]]
-        if len(final) == 0:
-            return
-        code = final["code"]
-        cuts = np.flatnonzero(code[1:] != code[:-1]) + 1
-        for part in np.split(final, cuts):
-            self.parts.setdefault(int(part["code"][0]), []).append(part)
-
-    def flush(self, pool: np.ndarray, t_read: float, everything: bool = False) -> None:
-        if not self.parts:
-            return
-        codes = np.array(sorted(self.parts), dtype=np.int64)
-        big = np.iinfo(np.int64).max
-        if everything:
-            limit = np.full(len(codes), big)
-        else:
-            open_seg = self.resampler.open_segment(codes, t_read)
-            limit = np.where(open_seg >= 0, open_seg, big)
-            if len(pool):
-                pool_min = np.full(len(self.selected), big)
-                np.minimum.at(pool_min, pool["code"], pool["seg"].astype(np.int64))
-                limit = np.minimum(limit, pool_min[codes])
-        for code, lim in zip(codes.tolist(), limit.tolist(), strict=True):
-            parts = self.parts[code]
-            arr = parts[0] if len(parts) == 1 else np.concatenate(parts)
-            if arr["seg"][0] >= lim:
-                self.parts[code] = [arr]
-                continue
-            done = int(np.searchsorted(arr["seg"], lim, side="left"))
-            closed, rest = arr[:done], arr[done:]
-            cuts = np.flatnonzero(closed["seg"][1:] != closed["seg"][:-1]) + 1
-            use_source = bool(self.resampler.use_source[code])
-            for seg in np.split(closed, cuts):
-                self.writer.write(seg, use_source)
-            if len(rest):
-                self.parts[code] = [rest]
-            else:
-                del self.parts[code]
-
-
 def compute_features(
     log_path: str | Path,
     out_dir: str | Path,
@@ -223,31 +169,32 @@ def compute_features(
         **options,
     )
     meta = read_metadata(log_path)
-    registry = read_agents(log_path).sort_by("index")
-    agent_ids = [str(a) for a in registry.column("agent_id").to_pylist()]
-    agent_kinds = [str(k) for k in registry.column("kind").to_pylist()]
     src_rate = float(meta["frame_rate_hz"]) if meta.get("frame_rate_hz") else None
     rate_hz = p.rate or src_rate or 1.0 / _median_step(log_path)
     max_gap = p.max_gap or max(5.0 / rate_hz, 2.0 / src_rate if src_rate else 0.0, 0.5)
     p = p.resolved(rate_hz, max_gap)
     dt = 1.0 / rate_hz
     if p.agents:
-        absent = sorted(set(p.agents) - set(agent_ids))
+        known = {str(a) for a in read_agents(log_path).column("agent_id").to_pylist()}
+        absent = sorted(set(p.agents) - known)
         if absent:
             raise FeaturesError(f"{log_path}: no agents {absent} in the log")
     goal_set, goal_source = _resolve_goals(log_path, p, max_gap)
 
-    n_agents = len(agent_ids)
-    selected = np.ones(n_agents, bool)
-    if p.agents:
-        selected[:] = False
-        selected[[agent_ids.index(a) for a in p.agents]] = True
-    eligible = np.array([k in ("human", "robot") for k in agent_kinds], bool)
-    id_array = pa.array(agent_ids, pa.string())
-    seen = np.zeros(n_agents, bool)
+    agents_table = AgentTable(p.agents)
     resampler = Resampler(dt, max_gap, p.max_segment)
-    resampler.set_source_mode(np.arange(n_agents), np.zeros(n_agents, bool))
     total_rows = int(meta.get("rows_written", "0") or 0)
+
+    def cross(final: np.ndarray, eligible: np.ndarray) -> None:
+        annotate_obstacles(
+            final,
+            eligible,
+            variant=p.risk,
+            eta0=p.eta0,
+            radius=p.safety_radius,
+            search_range=p.obstacle_range,
+            dt=dt,
+        )
 
     with atomic_dir(out_dir) as tmp:
         (tmp / FEATURES_SUBDIR).mkdir()
@@ -257,61 +204,24 @@ def compute_features(
             params=p,
             goals=goal_set,
             dt=dt,
-            agent_ids=agent_ids,
-            agent_kinds=agent_kinds,
+            agents=agents_table,
+            resampler=resampler,
         )
-        buffers = _Buffers(writer, resampler, selected)
-        pool = np.empty(0, SAMPLE_DTYPE)
-        rows_read = 0
-
-        def cross(final: np.ndarray) -> None:
-            if p.scenario == "moving-obstacles":
-                annotate_obstacles(
-                    final,
-                    eligible,
-                    variant=p.risk,
-                    eta0=p.eta0,
-                    radius=p.safety_radius,
-                    search_range=p.obstacle_range,
-                    dt=dt,
-                )
-            buffers.add(final)
-
+        stream = FeatureStream(
+            agents=agents_table,
+            resampler=resampler,
+            writer=writer,
+            speed_source=p.speed_source,
+            block_seconds=p.block_seconds,
+            cross=cross if p.scenario == "moving-obstacles" else None,
+        )
         with progress("features", total=total_rows or None) as bar:
             for batch in read_tracks(log_path, batch_rows=p.chunk_rows):
-                n = batch.num_rows
-                rows_read += n
-                code = (
-                    pc.index_in(batch.column("agent_id"), value_set=id_array)
-                    .to_numpy(zero_copy_only=False)
-                    .astype(np.int64)
-                )
-                t = batch.column("t").to_numpy()
-                vx = batch.column("vx").to_numpy(zero_copy_only=False)
-                vy = batch.column("vy").to_numpy(zero_copy_only=False)
-                uniq, first = np.unique(code, return_index=True)
-                new = ~seen[uniq]
-                if new.any():
-                    src = np.isfinite(vx[first[new]]) & np.isfinite(vy[first[new]])
-                    if p.speed_source != "auto":
-                        src[:] = p.speed_source == "source"
-                    resampler.set_source_mode(uniq[new], src)
-                    seen[uniq[new]] = True
-                samples = resampler.push(
-                    code, t, batch.column("x").to_numpy(), batch.column("y").to_numpy(), vx, vy
-                )
-                pool = np.concatenate([pool, samples]) if len(pool) else samples
-                t_read = float(t[-1])
-                k_final = math.floor((t_read - max_gap) / dt - 1e-6)
-                is_final = pool["k"] <= k_final
-                if is_final.any():
-                    cross(pool[is_final])
-                    pool = pool[~is_final]
-                buffers.flush(pool, t_read)
-                bar.advance(n)
-            resampler.finish()
-            cross(pool)
-            buffers.flush(np.empty(0, SAMPLE_DTYPE), math.inf, everything=True)
+                stream.push(batch)
+                bar.advance(batch.num_rows)
+            stream.finish()
+        writer.close()
+        rows_read = stream.rows
 
         report = writer.report_table().sort_by(
             [

@@ -27,6 +27,7 @@ __all__ = [
     "GoalSet",
     "OnlineState",
     "hindsight_goals",
+    "hindsight_goals_segments",
     "inside_goal",
     "online_goals",
     "read_goal_csv",
@@ -139,6 +140,30 @@ def hindsight_goals(x: np.ndarray, y: np.ndarray, goals: GoalSet) -> np.ndarray:
     # current goal at i: the first entry at or after i; after the last entry, the last goal
     pos = np.searchsorted(entry_at, np.arange(n), side="left")
     return entry_goal[np.minimum(pos, len(entry_at) - 1)]
+
+
+def hindsight_goals_segments(
+    x: np.ndarray, y: np.ndarray, starts: np.ndarray, goals: GoalSet
+) -> np.ndarray:
+    """:func:`hindsight_goals` for every segment of a concatenation at once (``starts``: first
+    row of each segment, ascending from 0)."""
+    n = len(x)
+    seg_of = np.repeat(np.arange(len(starts)), np.diff(np.r_[starts, n]))
+    ins = inside_goal(x, y, goals)
+    hit = np.flatnonzero(ins >= 0)
+    if len(hit) == 0:
+        return np.full(n, -1, np.int64)
+    hs, hg = seg_of[hit], ins[hit]
+    keep = np.ones(len(hit), bool)
+    keep[1:] = (hs[1:] != hs[:-1]) | (hg[1:] != hg[:-1])
+    entry_at, entry_goal, entry_seg = hit[keep], hg[keep], hs[keep]
+    pos = np.searchsorted(entry_at, np.arange(n), side="left")
+    nxt = np.minimum(pos, len(entry_at) - 1)
+    prv = np.maximum(pos - 1, 0)
+    use_next = (pos < len(entry_at)) & (entry_seg[nxt] == seg_of)
+    use_prev = ~use_next & (pos > 0) & (entry_seg[prv] == seg_of)
+    out: np.ndarray = np.where(use_next, entry_goal[nxt], np.where(use_prev, entry_goal[prv], -1))
+    return out.astype(np.int64)
 
 
 @dataclass

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
-__all__ = ["goal_terms", "median_filter", "speed"]
+__all__ = ["goal_terms", "median_filter", "median_filter_segments", "speed"]
 
 
 def goal_terms(
@@ -46,3 +46,33 @@ def median_filter(values: np.ndarray, window: int) -> np.ndarray:
 def speed(vx: np.ndarray, vy: np.ndarray, window: int) -> np.ndarray:
     """Speed |(vx, vy)| (m/s) through a ``window``-sample median filter (1 = none)."""
     return median_filter(np.hypot(vx, vy), window)
+
+
+def median_filter_segments(values: np.ndarray, starts: np.ndarray, window: int) -> np.ndarray:
+    """:func:`median_filter` applied to each segment of a concatenation at once.
+
+    ``starts`` are the first row of every segment (ascending, starting with 0).
+    """
+    n = len(values)
+    if window <= 1 or n == 0:
+        return values.copy()
+    before = window // 2
+    after = window - before - 1
+    seg_of = np.repeat(np.arange(len(starts)), np.diff(np.r_[starts, n]))
+    lo = starts[seg_of]
+    hi = np.r_[starts[1:], n][seg_of]
+    rows = np.arange(n)
+    interior = (rows - before >= lo) & (rows + after < hi)
+    out = np.empty(n)
+    inner = np.flatnonzero(interior)
+    if len(inner):
+        win = sliding_window_view(values, window)
+        part = np.partition(win[inner - before], [(window - 1) // 2, window // 2], axis=1)
+        out[inner] = 0.5 * (part[:, (window - 1) // 2] + part[:, window // 2])
+    edge = np.flatnonzero(~interior)
+    if len(edge):
+        idx = edge[:, None] + np.arange(-before, after + 1)[None, :]
+        ok = (idx >= lo[edge, None]) & (idx < hi[edge, None])
+        gathered = np.where(ok, values[np.clip(idx, 0, n - 1)], np.nan)
+        out[edge] = np.nanmedian(gathered, axis=1)
+    return out

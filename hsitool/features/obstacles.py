@@ -56,18 +56,21 @@ def annotate_obstacles(
     elig_rows = np.flatnonzero(eligible[samples["code"]])
     if len(elig_rows) == 0:
         return
-    tree = cKDTree(pts[elig_rows])
+    tree = cKDTree(pts[elig_rows], balanced_tree=False, compact_nodes=False)
     kq = min(2, len(elig_rows))
     dist, idx = tree.query(pts, k=kq, distance_upper_bound=search_range)
     dist = dist.reshape(n, kq)
     idx = idx.reshape(n, kq)
+    if kq == 1:
+        dist = np.column_stack([dist, np.full(n, np.inf)])
+        idx = np.column_stack([idx, np.full(n, len(elig_rows))])
     valid = idx < len(elig_rows)
     cand = np.where(valid, elig_rows[np.minimum(idx, len(elig_rows) - 1)], -1)
     rows = np.arange(n)
     use0 = valid[:, 0] & (cand[:, 0] != rows)
-    use1 = ~use0 & valid[:, 1] & (cand[:, 1] != rows) if kq == 2 else np.zeros(n, bool)
+    use1 = ~use0 & valid[:, 1] & (cand[:, 1] != rows)
     other = np.where(use0, cand[:, 0], np.where(use1, cand[:, 1], -1))
-    odist = np.where(use0, dist[:, 0], np.where(use1, dist[:, kq - 1], np.nan))
+    odist = np.where(use0, dist[:, 0], np.where(use1, dist[:, 1], np.nan))
     has = other >= 0
     samples["ob"] = np.where(has, samples["code"][np.maximum(other, 0)], -1)
     samples["ob_dist"] = odist
@@ -87,7 +90,7 @@ def annotate_obstacles(
             samples[name][near] = getattr(res, name)
 
     if variant == "sim-code":
-        all_tree = cKDTree(pts)
+        all_tree = cKDTree(pts, balanced_tree=False, compact_nodes=False)
         pairs = tree.sparse_distance_matrix(all_tree, eta0, output_type="ndarray")
         bi = elig_rows[pairs["i"]]
         ai = pairs["j"].astype(np.int64)

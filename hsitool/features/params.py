@@ -121,6 +121,7 @@ class FeatureParams:
     subsample: str = "none"
     agents: tuple[str, ...] | None = None
     chunk_rows: int = 65_536
+    block_seconds: float = 10.0
     auto_goal_count: int = 8
     online_min_speed: float = 0.2
     online_heading_window: float = 1.0
@@ -142,6 +143,8 @@ class FeatureParams:
             raise FeaturesError("--rate must be a positive number of Hz")
         if self.max_gap is not None and not (self.max_gap > 0 and math.isfinite(self.max_gap)):
             raise FeaturesError("--max-gap must be a positive number of seconds")
+        if not (self.block_seconds > 0 and math.isfinite(self.block_seconds)):
+            raise FeaturesError("block_seconds must be a positive number")
         if self.max_segment < 2 or self.chunk_rows < 1 or self.median_window < 1:
             raise FeaturesError("max_segment >= 2, chunk_rows >= 1, median_window >= 1")
         object.__setattr__(self, "steps", parse_subsample(self.subsample))

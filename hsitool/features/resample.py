@@ -65,7 +65,7 @@ def _cumsum_in_groups(values: np.ndarray, starts: np.ndarray) -> np.ndarray:
 class Resampler:
     """Turn time-ordered raw agent states into regular-grid samples, chunk by chunk."""
 
-    def __init__(self, dt: float, max_gap: float, max_segment: int) -> None:
+    def __init__(self, dt: float, max_gap: float, max_segment: int, n_agents: int = 0) -> None:
         self.dt = float(dt)
         self.max_gap = float(max_gap)
         self.max_segment = int(max_segment)
@@ -80,6 +80,7 @@ class Resampler:
         self.s_pos = np.zeros(n, np.int64)  # its position within that gap-segment
         self.s_seg = np.zeros(n, np.int64)  # its segment number (-1: no sample yet)
         self.use_source = np.zeros(n, bool)  # per agent: velocity from the source columns
+        self._grow(n_agents)
 
     def _grow(self, n: int) -> None:
         old = len(self.has_carry)
@@ -215,6 +216,8 @@ class Resampler:
     def open_segment(self, codes: np.ndarray, t_read: float) -> np.ndarray:
         """The segment of each agent that may still get samples (-1 when all are closed)."""
         codes = codes.astype(np.int64)
+        if len(codes):
+            self._grow(int(codes.max()) + 1)
         alive = (
             self.has_carry[codes]
             & (self.carry_gapseg[codes] == self.s_gapseg[codes])

@@ -1,20 +1,24 @@
-"""Finishing one closed segment: goals, theta_g, d_g, v, risk, subsampling, one Parquet file."""
+"""Finishing closed segments: goals, theta_g, d_g, v, risk, subsampling, Parquet part files."""
 
 from __future__ import annotations
 
-import hashlib
+import itertools
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pyarrow as pa
 
-from hsitool.features.goals import GoalSet, OnlineState, hindsight_goals, online_goals
-from hsitool.features.kinematics import goal_terms, speed
+from hsitool.features.goals import GoalSet, OnlineState, hindsight_goals_segments, online_goals
+from hsitool.features.kinematics import goal_terms, median_filter_segments
 from hsitool.features.params import FeatureParams
+from hsitool.features.resample import Resampler
 from hsitool.features.store import FEATURES_SUBDIR, agent_key
 from hsitool.features.subsample import subsample_segment
 from hsitool.features.vo import risk_from_terms
+
+if TYPE_CHECKING:
+    from hsitool.features.stream import AgentTable
 
 __all__ = ["BASE_SCHEMA", "OBSTACLE_FIELDS", "REPORT_SCHEMA", "SegmentWriter", "feature_schema"]
 
@@ -79,7 +83,11 @@ def feature_schema(scenario: str) -> pa.Schema:
 
 
 class SegmentWriter:
-    """Turns closed segments (SAMPLE_DTYPE arrays) into Parquet files under ``root``."""
+    """Turns closed segments (SAMPLE_DTYPE rows) into features rows and Parquet part files.
+
+    Segments are finished many at once (vectorised); finished rows collect in memory and go to
+    ``part-<n>.parquet`` once ``file_rows`` are waiting (and at :meth:`close`).
+    """
 
     def __init__(
         self,
@@ -89,15 +97,18 @@ class SegmentWriter:
         params: FeatureParams,
         goals: GoalSet,
         dt: float,
-        agent_ids: list[str],
-        agent_kinds: list[str],
+        agents: AgentTable,
+        resampler: Resampler,
+        file_rows: int = 1 << 20,
     ) -> None:
-        self.root = root / FEATURES_SUBDIR / f"dataset={agent_key(dataset)}"
+        self.folder = root / FEATURES_SUBDIR / f"dataset={agent_key(dataset)}"
+        self.folder.mkdir(parents=True, exist_ok=True)
         self.params = params
         self.goals = goals
         self.dt = dt
-        self.agent_ids = agent_ids
-        self.agent_kinds = agent_kinds
+        self.agents = agents
+        self.resampler = resampler
+        self.file_rows = file_rows
         self.schema = feature_schema(params.scenario)
         self.online: dict[int, OnlineState] = {}
         self.report: list[dict[str, Any]] = []
@@ -106,111 +117,141 @@ class SegmentWriter:
         self.segments = 0
         self.agents_written: set[int] = set()
         self._goal_ids = pa.array(list(goals.ids), pa.string())
+        self._pending: list[pa.Table] = []
+        self._pending_rows = 0
+        self._files = 0
 
-    def _current_goal(self, code: int, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    def _goals(self, arr: np.ndarray, starts: np.ndarray) -> np.ndarray:
         if self.params.goal_mode == "hindsight":
-            return hindsight_goals(x, y, self.goals)
-        state = self.online.setdefault(code, OnlineState())
-        return online_goals(
-            x,
-            y,
-            self.goals,
-            state,
-            dt=self.dt,
-            heading_window=self.params.online_heading_window,
-            min_speed=self.params.online_min_speed,
-        )
+            return hindsight_goals_segments(arr["x"], arr["y"], starts, self.goals)
+        out = np.empty(len(arr), np.int64)
+        for a, b in itertools.pairwise([*starts.tolist(), len(arr)]):
+            code = int(arr["code"][a])
+            state = self.online.setdefault(code, OnlineState())
+            out[a:b] = online_goals(
+                arr["x"][a:b],
+                arr["y"][a:b],
+                self.goals,
+                state,
+                dt=self.dt,
+                heading_window=self.params.online_heading_window,
+                min_speed=self.params.online_min_speed,
+            )
+        return out
 
-    def table(self, seg: np.ndarray, use_source: bool) -> pa.Table:
-        """The features table of one segment (all samples of one agent and segment number)."""
+    def table(self, arr: np.ndarray) -> pa.Table:
+        """Features of closed segments: ``arr`` sorted by (code, seg, k), whole segments."""
         p = self.params
-        code = int(seg["code"][0])
-        number = int(seg["seg"][0])
-        x, y = seg["x"], seg["y"]
-        n = len(seg)
-        g = self._current_goal(code, x, y)
+        n = len(arr)
+        code = arr["code"]
+        starts = np.flatnonzero(
+            np.r_[True, (code[1:] != code[:-1]) | (arr["seg"][1:] != arr["seg"][:-1])]
+        )
+        x, y = arr["x"], arr["y"]
+        g = self._goals(arr, starts)
         has_goal = g >= 0
         gi = np.maximum(g, 0)
-        gx = np.where(has_goal, self.goals.x[gi] if len(self.goals) else np.nan, np.nan)
-        gy = np.where(has_goal, self.goals.y[gi] if len(self.goals) else np.nan, np.nan)
+        if len(self.goals):
+            gx = np.where(has_goal, self.goals.x[gi], np.nan)
+            gy = np.where(has_goal, self.goals.y[gi], np.nan)
+            goal_col = self._goal_ids.take(pa.array(gi, pa.int64(), mask=~has_goal))
+        else:
+            gx = gy = np.full(n, np.nan)
+            goal_col = pa.nulls(n, pa.string())
         theta, d_g = goal_terms(x, y, gx, gy, p.theta_wrap)
-        v = speed(seg["vx"], seg["vy"], 1 if use_source else p.median_window)
-        goal_col = (
-            self._goal_ids.take(pa.array(gi, pa.int64(), mask=~has_goal))
-            if len(self.goals)
-            else pa.nulls(n, pa.string())
-        )
+        raw_speed = np.hypot(arr["vx"], arr["vy"])
+        v = raw_speed
+        positions = ~self.resampler.use_source[code]
+        if p.median_window > 1 and positions.any():
+            v = np.where(positions, median_filter_segments(raw_speed, starts, p.median_window), v)
+        take_code = pa.array(code.astype(np.int64))
+        ids, kinds = self.agents.arrays()
         cols: dict[str, Any] = {
-            "t": seg["k"].astype(np.float64) * self.dt,
-            "agent_id": pa.array([self.agent_ids[code]] * n, pa.string()),
-            "kind": pa.array([self.agent_kinds[code]] * n, pa.string()),
-            "segment": np.full(n, number, np.int32),
+            "t": arr["k"].astype(np.float64) * self.dt,
+            "agent_id": ids.take(take_code),
+            "kind": kinds.take(take_code),
+            "segment": arr["seg"].astype(np.int32),
             "goal_id": goal_col,
             "goal_x": gx,
             "goal_y": gy,
             "x": x,
             "y": y,
-            "vx": seg["vx"],
-            "vy": seg["vy"],
+            "vx": arr["vx"],
+            "vy": arr["vy"],
             "theta_g": theta,
             "d_g": d_g,
             "v": v,
         }
         if p.scenario == "moving-obstacles":
-            ob = seg["ob"]
+            ob = arr["ob"]
             has_ob = ob >= 0
-            ids = pa.array(self.agent_ids, pa.string())
-            kinds = pa.array(self.agent_kinds, pa.string())
-            take = pa.array(np.maximum(ob, 0), pa.int64(), mask=~has_ob)
-            interacting = has_ob & (seg["ob_dist"] < p.eta0)
+            take = pa.array(np.maximum(ob, 0).astype(np.int64), mask=~has_ob)
+            interacting = has_ob & (arr["ob_dist"] < p.eta0)
             cols.update(
                 {
                     "obstacle_id": ids.take(take),
                     "obstacle_kind": kinds.take(take),
-                    "obstacle_dist": seg["ob_dist"],
-                    "inside_vo": seg["inside"],
-                    "d_op": seg["d_op"],
-                    "d_bp": seg["d_bp"],
+                    "obstacle_dist": arr["ob_dist"],
+                    "inside_vo": arr["inside"],
+                    "d_op": arr["d_op"],
+                    "d_bp": arr["d_bp"],
                     "risk": risk_from_terms(
-                        p.risk, v, interacting, seg["d_op"], seg["d_bp"], seg["risk_sum"]
+                        p.risk, v, interacting, arr["d_op"], arr["d_bp"], arr["risk_sum"]
                     ),
-                    "vo_apex_x": seg["apex_x"],
-                    "vo_apex_y": seg["apex_y"],
-                    "vo_left_x": seg["left_x"],
-                    "vo_left_y": seg["left_y"],
-                    "vo_right_x": seg["right_x"],
-                    "vo_right_y": seg["right_y"],
+                    "vo_apex_x": arr["apex_x"],
+                    "vo_apex_y": arr["apex_y"],
+                    "vo_left_x": arr["left_x"],
+                    "vo_left_y": arr["left_y"],
+                    "vo_right_x": arr["right_x"],
+                    "vo_right_y": arr["right_y"],
                 }
             )
+        kept = np.ones(n, bool)
         if p.steps:
             values = np.column_stack([np.asarray(cols[name], np.float64) for name in p.variables])
-            kept, rows = subsample_segment(values, cols["t"], p.steps, self.dt)
-            for row in rows:
-                row["agent_id"] = self.agent_ids[code]
-                row["segment"] = number
-            self.report.extend(rows)
-        else:
-            kept = np.ones(n, bool)
+            for a, b in itertools.pairwise([*starts.tolist(), n]):
+                kept[a:b], rows = subsample_segment(values[a:b], cols["t"][a:b], p.steps, self.dt)
+                for row in rows:
+                    row["agent_id"] = self.agents.ids[int(code[a])]
+                    row["segment"] = int(arr["seg"][a])
+                self.report.extend(rows)
         cols["kept"] = kept
+        self.segments += len(starts)
+        self.agents_written.update(np.unique(code).tolist())
         return pa.table({f.name: cols[f.name] for f in self.schema}, schema=self.schema)
 
-    def write(self, seg: np.ndarray, use_source: bool) -> None:
-        """Finish one segment and write it as its own Parquet file."""
-        import pyarrow.parquet as pq
-
-        table = self.table(seg, use_source)
-        code = int(seg["code"][0])
-        agent_id = self.agent_ids[code]
-        folder = self.root / f"agent={agent_key(agent_id)}"
-        folder.mkdir(parents=True, exist_ok=True)
-        tag = hashlib.sha1(agent_id.encode()).hexdigest()[:8]
-        pq.write_table(
-            table, folder / f"part-{int(seg['seg'][0]):05d}-{tag}.parquet", compression="zstd"
-        )
+    def add(self, arr: np.ndarray) -> None:
+        """Finish closed segments (whole segments, any order) and queue their rows."""
+        if len(arr) == 0:
+            return
+        arr = arr[np.lexsort((arr["k"], arr["seg"], arr["code"]))]
+        table = self.table(arr)
         self.rows += table.num_rows
         self.kept += int(np.count_nonzero(table.column("kept").to_numpy(zero_copy_only=False)))
-        self.segments += 1
-        self.agents_written.add(code)
+        self._pending.append(table)
+        self._pending_rows += table.num_rows
+        if self._pending_rows >= self.file_rows:
+            self._write()
+
+    def _write(self) -> None:
+        import pyarrow.parquet as pq
+
+        if not self._pending:
+            return
+        table = pa.concat_tables(self._pending)
+        self._pending, self._pending_rows = [], 0
+        pq.write_table(
+            table,
+            self.folder / f"part-{self._files:05d}.parquet",
+            compression="snappy",
+            use_dictionary=["agent_id", "kind", "goal_id", "obstacle_id", "obstacle_kind"],
+            row_group_size=1 << 17,
+        )
+        self._files += 1
+
+    def close(self) -> None:
+        """Write whatever is still queued."""
+        self._write()
 
     def report_table(self) -> pa.Table:
         """The per-window subsampling report."""

@@ -1,0 +1,210 @@
+"""The streaming core: raw batches -> time blocks -> samples -> obstacles -> closed segments.
+
+Work happens once per *time block* of ``block_seconds`` of log time (blocks are cut from the
+reader's batches by timestamp), so every decision (which time steps are final, which segments
+have closed, which rows go into which file) depends on the data only, never on the reader's
+batch size: any ``chunk_rows`` gives byte-identical output.
+
+Per block: the resampler turns the block's raw states into grid samples; samples wait in a small
+pool until their time step is final (the block reaches ``max_gap`` past it, so no agent can still
+appear at that step); final samples get their closest obstacle and VO all at once; they then
+wait, per agent, until their segment closes (a gap, a cut at ``max_segment`` samples, or the agent
+not seen for ``max_gap``) and are handed to the :class:`SegmentWriter`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+
+from hsitool.features.resample import SAMPLE_DTYPE, Resampler
+from hsitool.features.segment import SegmentWriter
+
+__all__ = ["AgentTable", "FeatureStream"]
+
+_BIG = np.iinfo(np.int64).max
+
+
+class AgentTable:
+    """Agent ids, kinds and flags by code (order of first appearance), grown as agents appear."""
+
+    def __init__(self, wanted: Sequence[str] | None) -> None:
+        self.ids: list[str] = []
+        self.kinds: list[str] = []
+        self.lookup: dict[str, int] = {}
+        self.wanted = set(wanted) if wanted else None
+        self.selected = np.zeros(0, bool)
+        self.eligible = np.zeros(0, bool)  # counts as an obstacle (human or robot)
+        self._arrays: tuple[int, pa.Array, pa.Array] | None = None
+
+    def codes(self, batch: pa.RecordBatch) -> np.ndarray:
+        """The code of every row of ``batch``, registering new agents."""
+        enc = pc.dictionary_encode(batch.column("agent_id"))
+        names = enc.dictionary.to_pylist()
+        local = np.empty(len(names), np.int64)
+        fresh = []
+        for i, name in enumerate(names):
+            code = self.lookup.get(name)
+            if code is None:
+                code = self.lookup[name] = len(self.ids)
+                self.ids.append(name)
+                self.kinds.append("")
+                fresh.append(i)
+            local[i] = code
+        out: np.ndarray = local[enc.indices.to_numpy()]
+        if fresh:
+            first = np.full(len(names), -1, np.int64)
+            idx = enc.indices.to_numpy()
+            first[idx[::-1]] = np.arange(len(idx))[::-1]
+            kinds = batch.column("kind")
+            for i in fresh:
+                self.kinds[int(local[i])] = str(kinds[int(first[i])].as_py())
+            n = len(self.ids)
+            self.selected = np.r_[self.selected, np.zeros(n - len(self.selected), bool)]
+            self.eligible = np.r_[self.eligible, np.zeros(n - len(self.eligible), bool)]
+            new = local[fresh]
+            self.selected[new] = [
+                self.wanted is None or self.ids[c] in self.wanted for c in new.tolist()
+            ]
+            self.eligible[new] = [self.kinds[c] in ("human", "robot") for c in new.tolist()]
+        return out
+
+    def arrays(self) -> tuple[pa.Array, pa.Array]:
+        """Ids and kinds as Arrow arrays (cached until an agent is added)."""
+        if self._arrays is None or self._arrays[0] != len(self.ids):
+            self._arrays = (
+                len(self.ids),
+                pa.array(self.ids, pa.string()),
+                pa.array(self.kinds, pa.string()),
+            )
+        return self._arrays[1], self._arrays[2]
+
+
+class FeatureStream:
+    """Feed :meth:`push` with track batches in time order, then call :meth:`finish`."""
+
+    def __init__(
+        self,
+        *,
+        agents: AgentTable,
+        resampler: Resampler,
+        writer: SegmentWriter,
+        speed_source: str,
+        block_seconds: float,
+        cross: Callable[[np.ndarray, np.ndarray], None] | None,
+    ) -> None:
+        self.agents = agents
+        self.resampler = resampler
+        self.writer = writer
+        self.speed_source = speed_source
+        self.block = float(block_seconds)
+        self.cross = cross
+        self.seen = np.zeros(0, bool)
+        self.pool = np.empty(0, SAMPLE_DTYPE)
+        self.waiting: list[np.ndarray] = []
+        self.raw: list[dict[str, np.ndarray]] = []
+        self.block_id: int | None = None
+        self.rows = 0
+
+    # -- input -----------------------------------------------------------------------------
+    def push(self, batch: pa.RecordBatch) -> None:
+        """Add one time-ordered batch of :data:`TRACK_SCHEMA` rows."""
+        if batch.num_rows == 0:
+            return
+        self.rows += batch.num_rows
+        code = self.agents.codes(batch)
+        if len(self.seen) < len(self.agents.ids):
+            self.seen = np.r_[self.seen, np.zeros(len(self.agents.ids) - len(self.seen), bool)]
+        cols = {
+            "code": code,
+            "t": batch.column("t").to_numpy(),
+            "x": batch.column("x").to_numpy(),
+            "y": batch.column("y").to_numpy(),
+            "vx": batch.column("vx").to_numpy(zero_copy_only=False),
+            "vy": batch.column("vy").to_numpy(zero_copy_only=False),
+        }
+        blocks = np.floor(cols["t"] / self.block).astype(np.int64)
+        cuts = np.flatnonzero(blocks[1:] != blocks[:-1]) + 1
+        for a, b in zip(np.r_[0, cuts], np.r_[cuts, len(code)], strict=True):
+            bid = int(blocks[a])
+            if self.block_id is not None and bid != self.block_id:
+                self._process_block()
+            self.block_id = bid
+            self.raw.append({k: v[a:b] for k, v in cols.items()})
+
+    def finish(self) -> None:
+        """Process the last block and flush everything."""
+        if self.raw:
+            self._process_block()
+        self.resampler.finish()
+        self._finalise(self.pool)
+        self.pool = np.empty(0, SAMPLE_DTYPE)
+        self._flush(math.inf, everything=True)
+
+    # -- per block -------------------------------------------------------------------------
+    def _process_block(self) -> None:
+        raw = self.raw
+        self.raw = []
+        cols = {k: np.concatenate([r[k] for r in raw]) for k in raw[0]}
+        code = cols["code"]
+        uniq, first = np.unique(code, return_index=True)
+        new = ~self.seen[uniq]
+        if new.any():
+            src = np.isfinite(cols["vx"][first[new]]) & np.isfinite(cols["vy"][first[new]])
+            if self.speed_source != "auto":
+                src[:] = self.speed_source == "source"
+            self.resampler.set_source_mode(uniq[new], src)
+            self.seen[uniq[new]] = True
+        samples = self.resampler.push(code, cols["t"], cols["x"], cols["y"], cols["vx"], cols["vy"])
+        pool = np.concatenate([self.pool, samples]) if len(self.pool) else samples
+        t_read = float(cols["t"][-1])
+        k_final = math.floor((t_read - self.resampler.max_gap) / self.resampler.dt - 1e-6)
+        is_final = pool["k"] <= k_final
+        if is_final.any():
+            self._finalise(pool[is_final])
+            pool = pool[~is_final]
+        self.pool = pool
+        self._flush(t_read)
+
+    def _finalise(self, final: np.ndarray) -> None:
+        if len(final) == 0:
+            return
+        if self.cross is not None:
+            self.cross(final, self.agents.eligible)
+        final = final[self.agents.selected[final["code"]]]
+        if len(final):
+            self.waiting.append(final)
+
+    def _flush(self, t_read: float, everything: bool = False) -> None:
+        """Hand every closed, fully final segment to the writer."""
+        if not self.waiting:
+            return
+        n_agents = len(self.agents.ids)
+        if everything:
+            limit = np.full(n_agents, _BIG)
+        else:
+            codes = np.arange(n_agents)
+            open_seg = self.resampler.open_segment(codes, t_read)
+            limit = np.where(open_seg >= 0, open_seg, _BIG)
+            if len(self.pool):
+                np.minimum.at(limit, self.pool["code"], self.pool["seg"].astype(np.int64))
+        done: list[np.ndarray] = []
+        still: list[np.ndarray] = []
+        for arr in self.waiting:
+            closed = arr["seg"] < limit[arr["code"]]
+            if closed.all():
+                done.append(arr)
+            elif closed.any():
+                done.append(arr[closed])
+                still.append(arr[~closed])
+            else:
+                still.append(arr)
+        if len(still) > 32:
+            still = [np.concatenate(still)]
+        self.waiting = still
+        if done:
+            self.writer.add(np.concatenate(done) if len(done) > 1 else done[0])
