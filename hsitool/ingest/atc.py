@@ -67,8 +67,15 @@ def convert_atc(
     bad: Counter[str] = Counter()
     with TrackWriter(out, source, goals=ctx.goals) as writer:
         blocks = iter_blocks(
-            src, names=ATC_COLUMNS, types=_TYPES, include=ATC_COLUMNS, delimiter=",",
-            start_offset=0, first_line=1, on_bad=ctx.on_bad, block_bytes=ctx.block_bytes,
+            src,
+            names=ATC_COLUMNS,
+            types=_TYPES,
+            include=ATC_COLUMNS,
+            delimiter=",",
+            start_offset=0,
+            first_line=1,
+            on_bad=ctx.on_bad,
+            block_bytes=ctx.block_bytes,
             advance=ctx.advance,
         )
         for block in blocks_with_bad(blocks, writer):

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import typer
 
@@ -20,20 +20,28 @@ _GOALS = typer.Option(
 )
 _GOALS_UNITS = typer.Option("m", "--goals-units", help="Units of a goals CSV: m, cm or mm.")
 _ON_BAD = typer.Option(
-    "error", "--on-bad",
+    "error",
+    "--on-bad",
     help="Bad lines: 'error' stops at the first (naming file, line, field); 'skip' drops and "
     "counts them.",
 )
 _DATASET = typer.Option(None, "--dataset", help="Dataset part of the agent ids.")
 _RUN = typer.Option(None, "--run", help="Run part of the agent ids (default from the file name).")
 _BLOCK = typer.Option(
-    16 * 1024 * 1024, "--block-bytes", help="Read block size in bytes (output does not depend on it).",
+    16 * 1024 * 1024,
+    "--block-bytes",
+    help="Read block size in bytes (output does not depend on it).",
     hidden=True,
 )
 
 
 def _run(
-    ctx: typer.Context, src: Path, out: Path, fmt: str, goals: str | None, on_bad: str,
+    ctx: typer.Context,
+    src: Path,
+    out: Path,
+    fmt: str,
+    goals: str | None,
+    on_bad: str,
     **opts: Any,
 ) -> None:
     from hsitool.ingest.convert import convert
@@ -51,7 +59,7 @@ def _run(
 @ingest_app.command("thor")
 def thor(
     ctx: typer.Context,
-    src: Path = typer.Argument(..., help="THÖR run: Qualisys marker .tsv or MATLAB .mat."),
+    src: Annotated[Path, typer.Argument(help="THÖR run: Qualisys marker .tsv or MATLAB .mat.")],
     output: Path = _OUT,
     goals: str | None = _GOALS,
     goals_units: str = _GOALS_UNITS,
@@ -67,14 +75,25 @@ def thor(
 
     Example: hsitool ingest thor Exp_1_run_1.tsv -o Exp_1_run_1.mcap --goals thor-exp1
     """
-    _run(ctx, src, output, "thor", goals, on_bad, goals_units=goals_units, keep_bodies=keep_bodies,
-         dataset=dataset, run=run, block_bytes=block_bytes)
+    _run(
+        ctx,
+        src,
+        output,
+        "thor",
+        goals,
+        on_bad,
+        goals_units=goals_units,
+        keep_bodies=keep_bodies,
+        dataset=dataset,
+        run=run,
+        block_bytes=block_bytes,
+    )
 
 
 @ingest_app.command("thor-magni")
 def thor_magni(
     ctx: typer.Context,
-    src: Path = typer.Argument(..., help="THÖR-MAGNI recording CSV (16 header rows)."),
+    src: Annotated[Path, typer.Argument(help="THÖR-MAGNI recording CSV (16 header rows).")],
     output: Path = _OUT,
     goals: str | None = _GOALS,
     goals_units: str = _GOALS_UNITS,
@@ -87,14 +106,26 @@ def thor_magni(
 
     Example: hsitool ingest thor-magni THOR-Magni_120522_SC1A_R1.csv -o sc1a_r1.mcap
     """
-    _run(ctx, src, output, "thor-magni", goals, on_bad, goals_units=goals_units, dataset=dataset,
-         run=run, block_bytes=block_bytes)
+    _run(
+        ctx,
+        src,
+        output,
+        "thor-magni",
+        goals,
+        on_bad,
+        goals_units=goals_units,
+        dataset=dataset,
+        run=run,
+        block_bytes=block_bytes,
+    )
 
 
 @ingest_app.command("atc")
 def atc(
     ctx: typer.Context,
-    src: Path = typer.Argument(..., help="ATC day file atc-YYYYMMDD.csv (no header, 8 columns)."),
+    src: Annotated[
+        Path, typer.Argument(help="ATC day file atc-YYYYMMDD.csv (no header, 8 columns).")
+    ],
     output: Path = _OUT,
     goals: str | None = _GOALS,
     goals_units: str = _GOALS_UNITS,
@@ -107,17 +138,27 @@ def atc(
 
     Example: hsitool ingest atc atc-20121114.csv -o atc-20121114.mcap --goals atc
     """
-    _run(ctx, src, output, "atc", goals, on_bad, goals_units=goals_units, dataset=dataset, run=run,
-         block_bytes=block_bytes)
+    _run(
+        ctx,
+        src,
+        output,
+        "atc",
+        goals,
+        on_bad,
+        goals_units=goals_units,
+        dataset=dataset,
+        run=run,
+        block_bytes=block_bytes,
+    )
 
 
 @ingest_app.command("csv")
 def csv(
     ctx: typer.Context,
-    src: Path = typer.Argument(..., help="Long-format track file, one row per agent-sample."),
+    src: Annotated[Path, typer.Argument(help="Long-format track file, one row per agent-sample.")],
     output: Path = _OUT,
     time: str = typer.Option(..., "--time", help="Time column (name or 0-based index)."),
-    id: str = typer.Option(..., "--id", help="Agent id column."),  # noqa: A002
+    id: str = typer.Option(..., "--id", help="Agent id column."),
     x: str = typer.Option(..., "--x", help="x column."),
     y: str = typer.Option(..., "--y", help="y column."),
     z: str | None = typer.Option(None, "--z", help="z column (optional)."),
@@ -152,15 +193,36 @@ def csv(
     --vx 5 --vy 7 --time-scale 0.0667 --dataset eth --run seq_eth -o seq_eth.mcap
     """
     _run(
-        ctx, src, output, "csv", goals, on_bad, goals_units=goals_units, time=time, id=id, x=x, y=y,
-        z=z, vx=vx, vy=vy, heading=heading, kind_col=kind_col, kind=kind, units=units, sep=sep,
-        time_scale=time_scale, header=header, sort=sort, dataset=dataset, run=run,
+        ctx,
+        src,
+        output,
+        "csv",
+        goals,
+        on_bad,
+        goals_units=goals_units,
+        time=time,
+        id=id,
+        x=x,
+        y=y,
+        z=z,
+        vx=vx,
+        vy=vy,
+        heading=heading,
+        kind_col=kind_col,
+        kind=kind,
+        units=units,
+        sep=sep,
+        time_scale=time_scale,
+        header=header,
+        sort=sort,
+        dataset=dataset,
+        run=run,
         block_bytes=block_bytes,
     )
 
 
 def info(
-    log: Path = typer.Argument(..., help="A common-schema MCAP log."),
+    log: Annotated[Path, typer.Argument(help="A common-schema MCAP log.")],
 ) -> None:
     """Summarise an MCAP log: source, row counts, agents, goals.
 

@@ -143,7 +143,9 @@ def flush_bad(writer: TrackWriter, bad: Counter[str], per_line: int = 1) -> None
     bad.clear()
 
 
-def blocks_with_bad(blocks: Iterator[Block], writer: TrackWriter, per_line: int = 1) -> Iterator[Block]:
+def blocks_with_bad(
+    blocks: Iterator[Block], writer: TrackWriter, per_line: int = 1
+) -> Iterator[Block]:
     """Pass blocks through, accounting the lines the block reader skipped."""
     for block in blocks:
         flush_bad(writer, block.bad, per_line)

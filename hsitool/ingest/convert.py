@@ -23,7 +23,15 @@ _ALLOWED: dict[str, set[str]] = {
     "thor-magni": {"dataset", "run"},
     "atc": {"dataset", "run"},
     "csv": {
-        *_CSV_COLUMNS, "units", "sep", "time_scale", "header", "dataset", "run", "kind", "sort",
+        *_CSV_COLUMNS,
+        "units",
+        "sep",
+        "time_scale",
+        "header",
+        "dataset",
+        "run",
+        "kind",
+        "sort",
         "sort_run_rows",
     },
 }
@@ -94,7 +102,9 @@ def _dispatch(
 
     missing = [c for c in ("time", "id", "x", "y") if c not in opts]
     if missing:
-        raise IngestError("csv format needs column options: " + ", ".join(f"--{m}" for m in missing))
+        raise IngestError(
+            "csv format needs column options: " + ", ".join(f"--{m}" for m in missing)
+        )
     cols = CsvColumns(
         **{("kind" if c == "kind_col" else c): opts.pop(c) for c in _CSV_COLUMNS if c in opts}
     )

@@ -60,7 +60,9 @@ def _sep(sep: str) -> str:
     if sep in ("whitespace", "space", "ws"):
         return WHITESPACE
     if len(sep) != 1:
-        raise InputError("--sep", f"separator must be one character, 'tab' or 'whitespace': {sep!r}")
+        raise InputError(
+            "--sep", f"separator must be one character, 'tab' or 'whitespace': {sep!r}"
+        )
     return sep
 
 
@@ -80,8 +82,12 @@ def _resolve(src: Path, spec: str | int, names: list[str], role: str, has_header
     if isinstance(spec, int) or (isinstance(spec, str) and spec.isdigit() and spec not in names):
         idx = int(spec)
         if not 0 <= idx < len(names):
-            raise InputError(src, f"column index {idx} out of range (the file has {len(names)})",
-                             line=1, field=role)
+            raise InputError(
+                src,
+                f"column index {idx} out of range (the file has {len(names)})",
+                line=1,
+                field=role,
+            )
         return names[idx]
     if spec not in names:
         where = "header" if has_header else "file (no header: give 0-based indices)"
@@ -106,9 +112,19 @@ def _normalise_ids(ids: pa.Array) -> pa.Array:
 
 
 def convert_csv(
-    src: Path, out: Path, ctx: ConvertContext, *, columns: CsvColumns, units: str = "m",
-    sep: str = ",", time_scale: float = 1.0, header: bool | None = None, dataset: str = "csv",
-    run: str | None = None, kind: str = "human", sort: bool = False,
+    src: Path,
+    out: Path,
+    ctx: ConvertContext,
+    *,
+    columns: CsvColumns,
+    units: str = "m",
+    sep: str = ",",
+    time_scale: float = 1.0,
+    header: bool | None = None,
+    dataset: str = "csv",
+    run: str | None = None,
+    kind: str = "human",
+    sort: bool = False,
     sort_run_rows: int = 1_000_000,
 ) -> WriteSummary:
     """Stream a long-format track file into an MCAP log."""
@@ -135,14 +151,21 @@ def convert_csv(
         offset = _line_start(src, first_line_no)
         data_line = first_line_no
     spec = {
-        "t": columns.time, "agent_id": columns.id, "x": columns.x, "y": columns.y,
-        "z": columns.z, "vx": columns.vx, "vy": columns.vy, "heading": columns.heading,
+        "t": columns.time,
+        "agent_id": columns.id,
+        "x": columns.x,
+        "y": columns.y,
+        "z": columns.z,
+        "vx": columns.vx,
+        "vy": columns.vy,
+        "heading": columns.heading,
         "kind": columns.kind,
     }
     role_of_opt = {"t": "time", "agent_id": "id", "kind": "kind-col"}
     col: dict[str, str] = {
         role: _resolve(src, s, names, role_of_opt.get(role, role), header)
-        for role, s in spec.items() if s is not None
+        for role, s in spec.items()
+        if s is not None
     }
     types: dict[str, pa.DataType] = {}
     for role, name in col.items():
@@ -160,7 +183,10 @@ def convert_csv(
     if sort:
         conv.append("rows sorted by (t, agent_id, source order)")
     source = SourceInfo(
-        dataset=dataset, source_file=src.name, converter="csv", run=run,
+        dataset=dataset,
+        source_file=src.name,
+        converter="csv",
+        run=run,
         conversions="; ".join([*conv, *ctx.conversions]),
     )
     last_t: float | None = None
@@ -170,9 +196,16 @@ def convert_csv(
         sorter = ExternalSorter(out.parent, sort_run_rows) if sort else None
         try:
             blocks = iter_blocks(
-                src, names=names, types=types, include=include, delimiter=delim,
-                start_offset=offset, first_line=data_line, on_bad=ctx.on_bad,
-                block_bytes=ctx.block_bytes, advance=ctx.advance,
+                src,
+                names=names,
+                types=types,
+                include=include,
+                delimiter=delim,
+                start_offset=offset,
+                first_line=data_line,
+                on_bad=ctx.on_bad,
+                block_bytes=ctx.block_bytes,
+                advance=ctx.advance,
             )
             for block in blocks_with_bad(blocks, writer):
                 table = block.table
@@ -216,7 +249,12 @@ def _line_start(src: Path, line_no: int) -> int:
 
 
 def _to_tracks(
-    table: pa.Table, t: np.ndarray, col: dict[str, str], scale: float, dataset: str, run: str,
+    table: pa.Table,
+    t: np.ndarray,
+    col: dict[str, str],
+    scale: float,
+    dataset: str,
+    run: str,
     kind: str,
 ) -> pa.RecordBatch:
     n = table.num_rows
@@ -236,4 +274,3 @@ def _to_tracks(
             vals = table.column(col[role]).to_numpy(zero_copy_only=False).astype(np.float64)
             out[role] = pa.array(vals if role == "heading" else vals * scale)
     return pa.RecordBatch.from_pydict(out)
-

@@ -49,7 +49,9 @@ def _values(parts: list[str]) -> list[str]:
 def parse_magni_header(src: Path) -> tuple[dict[str, list[str]], list[str], int, int]:
     """(header keys, column names, byte offset of the data, first data line number)."""
     lines, header, offset = read_header_lines(
-        src, until=lambda s: s.split(",", 1)[0].strip().strip('"') == "Frame", max_lines=64,
+        src,
+        until=lambda s: s.split(",", 1)[0].strip().strip('"') == "Frame",
+        max_lines=64,
         what="'Frame,Time' column line",
     )
     keys: dict[str, list[str]] = {}
@@ -57,18 +59,25 @@ def parse_magni_header(src: Path) -> tuple[dict[str, list[str]], list[str], int,
         key, *rest = text.split(",")
         key = key.strip().strip('"')
         if not re.fullmatch(r"[A-Z][A-Z0-9_]*", key):
-            raise InputError(src, f"wrong header: {key[:30]!r} is not a THÖR-MAGNI key", line=number)
+            raise InputError(
+                src, f"wrong header: {key[:30]!r} is not a THÖR-MAGNI key", line=number
+            )
         keys[key] = _values(rest)
     for need in ("N_BODIES", "BODY_NAMES"):
         if need not in keys:
-            raise InputError(src, f"wrong header: no {need} row (not a THÖR-MAGNI CSV)", line=1,
-                             field=need)
+            raise InputError(
+                src, f"wrong header: no {need} row (not a THÖR-MAGNI CSV)", line=1, field=need
+            )
     names = [n.strip().strip('"') for n in header.split(",")]
     return keys, names, offset, len(lines) + 2
 
 
 def convert_magni(
-    src: Path, out: Path, ctx: ConvertContext, *, dataset: str = "thor-magni",
+    src: Path,
+    out: Path,
+    ctx: ConvertContext,
+    *,
+    dataset: str = "thor-magni",
     run: str | None = None,
 ) -> WriteSummary:
     """Stream a THÖR-MAGNI CSV into an MCAP log."""
@@ -81,8 +90,9 @@ def convert_magni(
     except (ValueError, IndexError):
         raise InputError(src, "N_BODIES is not an integer", field="N_BODIES") from None
     if n_bodies != len(bodies):
-        raise InputError(src, f"N_BODIES is {n_bodies} but BODY_NAMES lists {len(bodies)}",
-                         field="BODY_NAMES")
+        raise InputError(
+            src, f"N_BODIES is {n_bodies} but BODY_NAMES lists {len(bodies)}", field="BODY_NAMES"
+        )
     header_line = first_line - 1
     for col in ("Frame", "Time"):
         if col not in names:
@@ -102,7 +112,10 @@ def convert_magni(
         kind_from_role(b, roles[i] if i < len(roles) else "") for i, b in enumerate(bodies)
     ]
     source = SourceInfo(
-        dataset=dataset, source_file=src.name, converter="thor-magni", run=run,
+        dataset=dataset,
+        source_file=src.name,
+        converter="thor-magni",
+        run=run,
         frame_rate_hz=100.0,
         conversions="; ".join(
             [
@@ -125,9 +138,16 @@ def convert_magni(
     bad: Counter[str] = Counter()
     with TrackWriter(out, source, goals=ctx.goals) as writer:
         blocks = iter_blocks(
-            src, names=names, types=types, include=include, delimiter=",",
-            start_offset=offset, first_line=first_line, on_bad=ctx.on_bad,
-            block_bytes=ctx.block_bytes, advance=ctx.advance,
+            src,
+            names=names,
+            types=types,
+            include=include,
+            delimiter=",",
+            start_offset=offset,
+            first_line=first_line,
+            on_bad=ctx.on_bad,
+            block_bytes=ctx.block_bytes,
+            advance=ctx.advance,
         )
         for block in blocks_with_bad(blocks, writer, per_line=n_bodies):
             table = block.table
@@ -149,17 +169,23 @@ def convert_magni(
                 bad["time_goes_back"] += int((~keep).sum())
                 table = table.filter(pa.array(keep))
                 t = t[keep]
-            pos = np.stack(
-                [
-                    np.stack(
-                        [table.column(cols[(b, a)]).to_numpy(zero_copy_only=False) for a in "XYZ"],
-                        axis=-1,
-                    )
-                    for b in bodies
-                ],
-                axis=1,
-            ) * 0.001
-            valid = np.isfinite(pos).all(axis=-1)
+            pos = (
+                np.stack(
+                    [
+                        np.stack(
+                            [
+                                table.column(cols[(b, a)]).to_numpy(zero_copy_only=False)
+                                for a in "XYZ"
+                            ],
+                            axis=-1,
+                        )
+                        for b in bodies
+                    ],
+                    axis=1,
+                )
+                * 0.001
+            )
+            valid = np.asarray(np.isfinite(pos).all(axis=-1), dtype=bool)
             writer.count_read(n_read * n_bodies)
             for reason, k in bad.items():
                 writer.count_dropped(reason, k * n_bodies)

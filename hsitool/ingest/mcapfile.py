@@ -67,7 +67,7 @@ class McapChunkWriter:
         self._chunk_size = chunk_size
         self._compression = compression if compression in ("zstd", "lz4") else ""
         self._level = level
-        self._builder = RecordBuilder()
+        self._builder: Any = RecordBuilder()
         self._schemas: list[Any] = []
         self._channels: list[Any] = []
         self._chunk_indexes: list[Any] = []
@@ -103,8 +103,11 @@ class McapChunkWriter:
         from mcap.records import Channel
 
         channel = Channel(
-            id=len(self._channels) + 1, topic=topic, message_encoding=message_encoding,
-            schema_id=schema_id, metadata=metadata,
+            id=len(self._channels) + 1,
+            topic=topic,
+            message_encoding=message_encoding,
+            schema_id=schema_id,
+            metadata=metadata,
         )
         self._channels.append(channel)
         channel.write(self._builder)
@@ -114,9 +117,7 @@ class McapChunkWriter:
     # -- messages --------------------------------------------------------------------------
     def add_message(self, channel_id: int, log_time: int, data: bytes) -> None:
         """Append one message (publish time = log time)."""
-        if self._chunk_start is None:
-            self._chunk_start = log_time
-        elif log_time < self._chunk_start:
+        if self._chunk_start is None or log_time < self._chunk_start:
             self._chunk_start = log_time
         if log_time > self._chunk_end:
             self._chunk_end = log_time
@@ -179,7 +180,8 @@ class McapChunkWriter:
         body = b"".join(
             (
                 struct.pack("<QQQI", info["start"], info["end"], info["size"], crc),
-                struct.pack("<I", len(comp)), comp,
+                struct.pack("<I", len(comp)),
+                comp,
                 struct.pack("<Q", len(compressed)),
             )
         )
@@ -201,10 +203,14 @@ class McapChunkWriter:
             pos += len(rec) + pairs.nbytes
         self._chunk_indexes.append(
             ChunkIndex(
-                message_start_time=info["start"], message_end_time=info["end"],
-                chunk_start_offset=chunk_offset, chunk_length=chunk_length,
-                message_index_offsets=offsets, message_index_length=pos - index_start,
-                compression=self._compression, compressed_size=len(compressed),
+                message_start_time=info["start"],
+                message_end_time=info["end"],
+                chunk_start_offset=chunk_offset,
+                chunk_length=chunk_length,
+                message_index_offsets=offsets,
+                message_index_length=pos - index_start,
+                compression=self._compression,
+                compressed_size=len(compressed),
                 uncompressed_size=info["size"],
             )
         )
@@ -228,7 +234,7 @@ class McapChunkWriter:
         DataEnd(data_section_crc=0).write(self._builder)
         self._flush_builder()
         summary_start = self._stream.tell()
-        summary = RecordBuilder()
+        summary: Any = RecordBuilder()
         offsets: list[Any] = []
 
         def group(opcode: int, records: list[Any]) -> None:
@@ -236,15 +242,22 @@ class McapChunkWriter:
             for r in records:
                 r.write(summary)
             offsets.append(
-                SummaryOffset(group_opcode=opcode, group_start=summary_start + start,
-                              group_length=summary.count - start)
+                SummaryOffset(
+                    group_opcode=opcode,
+                    group_start=summary_start + start,
+                    group_length=summary.count - start,
+                )
             )
 
         stats = Statistics(
-            message_count=self._message_count, schema_count=len(self._schemas),
-            channel_count=len(self._channels), attachment_count=0,
-            metadata_count=len(self._metadata_indexes), chunk_count=len(self._chunk_indexes),
-            message_start_time=self._start_time or 0, message_end_time=self._end_time,
+            message_count=self._message_count,
+            schema_count=len(self._schemas),
+            channel_count=len(self._channels),
+            attachment_count=0,
+            metadata_count=len(self._metadata_indexes),
+            chunk_count=len(self._chunk_indexes),
+            message_start_time=self._start_time or 0,
+            message_end_time=self._end_time,
             channel_message_counts=dict(self._channel_counts),
         )
         group(Opcode.SCHEMA, self._schemas)
@@ -262,8 +275,9 @@ class McapChunkWriter:
             crc,
         )
         self._stream.write(data)
-        Footer(summary_start=summary_start, summary_offset_start=summary_offset_start,
-               summary_crc=crc).write(self._builder)
+        Footer(
+            summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=crc
+        ).write(self._builder)
         self._flush_builder()
         self._stream.write(_MAGIC)
 

@@ -1,4 +1,4 @@
-"""Reading common-schema MCAP logs back: tracks as bounded Arrow batches, goals, agents, metadata."""
+"""Reading common-schema MCAP logs back: tracks in bounded Arrow batches, goals, agents, meta."""
 
 from __future__ import annotations
 
@@ -104,9 +104,7 @@ def read_obstacles(path: str | Path) -> list[dict[str, Any]]:
     out = []
     for _ch, msg in _iter_raw(path, [OBSTACLES_TOPIC]):
         m = cls.FromString(msg.data)
-        out.append(
-            {"obstacle_id": m.id, "xs": list(m.xs), "ys": list(m.ys), "radius": m.radius}
-        )
+        out.append({"obstacle_id": m.id, "xs": list(m.xs), "ys": list(m.ys), "radius": m.radius})
     return out
 
 
@@ -157,7 +155,9 @@ def iter_frames(
         try:
             _stamp, pts = _decode_points(msg.data)
         except Exception as err:  # protobuf DecodeError and layout errors
-            raise InputError(path, f"bad /tracks message at log_time {msg.log_time} ({err})") from err
+            raise InputError(
+                path, f"bad /tracks message at log_time {msg.log_time} ({err})"
+            ) from err
         stamp = msg.log_time
         # microsecond stamps (the writer's rounding) convert exactly: µs / 1e6 is the double
         # nearest the decimal time, as the source's text parsed

@@ -90,7 +90,7 @@ def seconds_to_ns(t: float) -> int:
     Rounding to the microsecond makes unix times (1.3e9 s with millisecond decimals) map to
     exact nanosecond stamps, and time filters in the reader use the same mapping.
     """
-    return int(round(t * 1e6)) * 1000
+    return round(t * 1e6) * 1000
 
 
 @functools.cache
@@ -162,4 +162,4 @@ def file_descriptor_set(message_class: Any) -> bytes:
         fds.file.append(proto)
 
     visit(message_class.DESCRIPTOR.file)
-    return fds.SerializeToString()
+    return bytes(fds.SerializeToString())

@@ -88,9 +88,7 @@ class ExternalSorter:
             active = [i for i, b in enumerate(cur) if b is not None]
             if not active:
                 return
-            cutoff = min(
-                float(cur[i].column("t")[-1].as_py()) for i in active  # type: ignore[union-attr]
-            )
+            cutoff = min(float(b.column("t")[-1].as_py()) for b in cur if b is not None)
             taken: list[pa.RecordBatch] = []
             for i in active:
                 b = cur[i]
@@ -112,4 +110,3 @@ class ExternalSorter:
     def close(self) -> None:
         """Remove the spill folder."""
         shutil.rmtree(self._dir, ignore_errors=True)
-

@@ -108,8 +108,10 @@ def _diagnose(
     """Find bad lines: (line, reason, field, message) for each, in file order."""
     out: list[tuple[int, str, str, str]] = []
     numeric = [
-        (i, n) for i, n in enumerate(names) if n in types and pa.types.is_floating(types[n])
-        or n in types and pa.types.is_integer(types[n])
+        (i, n)
+        for i, n in enumerate(names)
+        if (n in types and pa.types.is_floating(types[n]))
+        or (n in types and pa.types.is_integer(types[n]))
     ]
     for i, data in enumerate(raw.split(b"\n")):
         text = data.rstrip(b"\r")
@@ -124,9 +126,7 @@ def _diagnose(
         if len(fields) != len(names):
             missing = names[min(len(fields), len(names) - 1)]
             kind = "truncated_line" if len(fields) < len(names) else "extra_fields"
-            out.append(
-                (line, kind, missing, f"expected {len(names)} fields, found {len(fields)}")
-            )
+            out.append((line, kind, missing, f"expected {len(names)} fields, found {len(fields)}"))
             continue
         for col, name in numeric:
             value = fields[col].strip()
@@ -170,9 +170,7 @@ def iter_blocks(
         include_columns=list(include),
         strings_can_be_null=False,
     )
-    empty = pa.table(
-        {n: pa.array([], type=types.get(n, pa.string())) for n in include}
-    )
+    empty = pa.table({n: pa.array([], type=types.get(n, pa.string())) for n in include})
     line = first_line
     for raw, consumed in _read_lines_blocks(path, start_offset, max(block_bytes, 1024)):
         n_lines = raw.count(b"\n") + (0 if raw.endswith(b"\n") else 1)
@@ -182,7 +180,9 @@ def iter_blocks(
         try:
             if raw.strip():
                 block.table = pcsv.read_csv(
-                    pa.py_buffer(raw), read_options=read_opts, parse_options=parse_opts,
+                    pa.py_buffer(raw),
+                    read_options=read_opts,
+                    parse_options=parse_opts,
                     convert_options=conv_opts,
                 )
         except (pa.ArrowInvalid, pa.ArrowTypeError) as err:
@@ -200,8 +200,10 @@ def iter_blocks(
             try:
                 if block.raw.strip():
                     block.table = pcsv.read_csv(
-                        pa.py_buffer(block.raw), read_options=read_opts,
-                        parse_options=parse_opts, convert_options=conv_opts,
+                        pa.py_buffer(block.raw),
+                        read_options=read_opts,
+                        parse_options=parse_opts,
+                        convert_options=conv_opts,
                     )
             except (pa.ArrowInvalid, pa.ArrowTypeError) as err2:
                 raise InputError(path, f"cannot parse ({err2})", line=line) from err2

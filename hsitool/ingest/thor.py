@@ -57,8 +57,13 @@ def _run_name(src: Path) -> str:
 
 
 def convert_thor(
-    src: Path, out: Path, ctx: ConvertContext, *, keep_bodies: bool = False,
-    dataset: str = "thor", run: str | None = None,
+    src: Path,
+    out: Path,
+    ctx: ConvertContext,
+    *,
+    keep_bodies: bool = False,
+    dataset: str = "thor",
+    run: str | None = None,
 ) -> WriteSummary:
     """Convert a THÖR run, ``.tsv`` or ``.mat`` by suffix."""
     if src.suffix.lower() == ".mat":
@@ -67,8 +72,12 @@ def convert_thor(
 
 
 def _write_states(
-    writer: TrackWriter, t: np.ndarray, pos: np.ndarray, valid: np.ndarray,
-    ids: pa.Array, kinds: pa.Array,
+    writer: TrackWriter,
+    t: np.ndarray,
+    pos: np.ndarray,
+    valid: np.ndarray,
+    ids: pa.Array,
+    kinds: pa.Array,
 ) -> None:
     """Write frame-major states: ``pos`` (frames, bodies, 3) in metres where ``valid``."""
     frame_idx, body_idx = np.nonzero(valid)
@@ -112,8 +121,13 @@ def read_header_lines_tsv(src: Path, until: Any) -> tuple[list[str], str, int]:
 
 
 def convert_thor_tsv(
-    src: Path, out: Path, ctx: ConvertContext, *, keep_bodies: bool = False,
-    dataset: str = "thor", run: str | None = None,
+    src: Path,
+    out: Path,
+    ctx: ConvertContext,
+    *,
+    keep_bodies: bool = False,
+    dataset: str = "thor",
+    run: str | None = None,
 ) -> WriteSummary:
     """Stream a Qualisys marker TSV into an MCAP log."""
     check_on_bad(ctx.on_bad)
@@ -132,7 +146,9 @@ def convert_thor_tsv(
             for axis in "XYZ":
                 if axis not in axes:
                     raise InputError(
-                        src, f"missing column for body {body}", line=first_line - 1,
+                        src,
+                        f"missing column for body {body}",
+                        line=first_line - 1,
                         field=f"{marker} {axis}",
                     )
     bodies = [b for b in markers if keep_bodies or b not in NOT_AGENTS]
@@ -146,7 +162,10 @@ def convert_thor_tsv(
     types = {n: pa.float64() for n in include}
     rate = _float_or_none(keys.get("FREQUENCY", [""])[0])
     source = SourceInfo(
-        dataset=dataset, source_file=src.name, converter="thor-tsv", run=run,
+        dataset=dataset,
+        source_file=src.name,
+        converter="thor-tsv",
+        run=run,
         frame_rate_hz=rate,
         conversions="; ".join(
             [
@@ -165,9 +184,16 @@ def convert_thor_tsv(
     n_bodies = len(bodies)
     with TrackWriter(out, source, goals=ctx.goals) as writer:
         blocks = iter_blocks(
-            src, names=names, types=types, include=include, delimiter="\t",
-            start_offset=offset, first_line=first_line, on_bad=ctx.on_bad,
-            block_bytes=ctx.block_bytes, advance=ctx.advance,
+            src,
+            names=names,
+            types=types,
+            include=include,
+            delimiter="\t",
+            start_offset=offset,
+            first_line=first_line,
+            on_bad=ctx.on_bad,
+            block_bytes=ctx.block_bytes,
+            advance=ctx.advance,
         )
         for block in blocks_with_bad(blocks, writer, per_line=n_bodies):
             table = block.table
@@ -188,10 +214,7 @@ def convert_thor_tsv(
                 xyz = np.stack(
                     [
                         np.stack(
-                            [
-                                table.column(axes[a]).to_numpy(zero_copy_only=False)
-                                for a in "XYZ"
-                            ],
+                            [table.column(axes[a]).to_numpy(zero_copy_only=False) for a in "XYZ"],
                             axis=-1,
                         )
                         for axes in markers[body].values()
@@ -249,8 +272,9 @@ def _load_mat(src: Path) -> tuple[list[str], np.ndarray, float]:
                 pos = pos[None]
             rate = float(np.asarray(value.get("FrameRate", 100.0)).ravel()[0])
             return names, pos, rate
-    raise InputError(src, "no struct with RigidBodies.Name/Positions in the MAT file",
-                     field="RigidBodies")
+    raise InputError(
+        src, "no struct with RigidBodies.Name/Positions in the MAT file", field="RigidBodies"
+    )
 
 
 def _load_mat_v73(src: Path) -> tuple[list[str], np.ndarray, float]:
@@ -267,29 +291,39 @@ def _load_mat_v73(src: Path) -> tuple[list[str], np.ndarray, float]:
             for ref in np.asarray(rb["Name"][()]).ravel():
                 chars = np.asarray(f[ref][()]).ravel()
                 names.append("".join(chr(int(c)) for c in chars))
-            rate = float(np.asarray(grp["FrameRate"][()]).ravel()[0]) if "FrameRate" in grp \
-                else 100.0
+            rate = (
+                float(np.asarray(grp["FrameRate"][()]).ravel()[0]) if "FrameRate" in grp else 100.0
+            )
             return names, pos, rate
-    raise InputError(src, "no struct with RigidBodies in the MAT (v7.3) file",
-                     field="RigidBodies")
+    raise InputError(src, "no struct with RigidBodies in the MAT (v7.3) file", field="RigidBodies")
 
 
 def convert_thor_mat(
-    src: Path, out: Path, ctx: ConvertContext, *, keep_bodies: bool = False,
-    dataset: str = "thor", run: str | None = None,
+    src: Path,
+    out: Path,
+    ctx: ConvertContext,
+    *,
+    keep_bodies: bool = False,
+    dataset: str = "thor",
+    run: str | None = None,
 ) -> WriteSummary:
     """Convert the rigid bodies of a THÖR MAT file into an MCAP log."""
     names, pos, rate = _load_mat(src)
     if pos.ndim != 3 or pos.shape[0] != len(names) or pos.shape[1] != 3:
         raise InputError(
-            src, f"RigidBodies.Positions has shape {pos.shape}, expected bodies x 3 x frames "
-            f"with {len(names)} bodies", field="RigidBodies.Positions",
+            src,
+            f"RigidBodies.Positions has shape {pos.shape}, expected bodies x 3 x frames "
+            f"with {len(names)} bodies",
+            field="RigidBodies.Positions",
         )
     keep = [j for j, b in enumerate(names) if keep_bodies or b not in NOT_AGENTS]
     bodies = [names[j] for j in keep]
     run = run or _run_name(src)
     source = SourceInfo(
-        dataset=dataset, source_file=src.name, converter="thor-mat", run=run,
+        dataset=dataset,
+        source_file=src.name,
+        converter="thor-mat",
+        run=run,
         frame_rate_hz=rate,
         conversions="; ".join(
             [
@@ -299,8 +333,10 @@ def convert_thor_mat(
                 *ctx.conversions,
             ]
         ),
-        extra={"excluded_bodies": ",".join(sorted(set(names) - set(bodies))),
-               "time": "seconds from run start"},
+        extra={
+            "excluded_bodies": ",".join(sorted(set(names) - set(bodies))),
+            "time": "seconds from run start",
+        },
     )
     ids = pa.array([f"{id_part(dataset)}/{id_part(run)}/{b}" for b in bodies])
     kinds = pa.array([thor_kind(b) for b in bodies])
@@ -309,7 +345,7 @@ def convert_thor_mat(
         for start in range(0, n_frames, _MAT_BATCH_FRAMES):
             stop = min(start + _MAT_BATCH_FRAMES, n_frames)
             part = np.transpose(pos[keep, :, start:stop], (2, 0, 1)) * 0.001  # frames, bodies, 3
-            valid = np.isfinite(part).all(axis=-1)
+            valid = np.asarray(np.isfinite(part).all(axis=-1), dtype=bool)
             t = np.arange(start, stop) / rate
             writer.count_read(part.shape[0] * len(bodies))
             writer.count_dropped("body_lost", int((~valid).sum()))

@@ -104,10 +104,9 @@ def _pointcloud_template() -> tuple[Any, bytes]:
     from foxglove_schemas_protobuf.PointCloud_pb2 import PointCloud
 
     f64, u32 = PackedElementField.FLOAT64, PackedElementField.UINT32
+    layout: Any = POINT_DTYPE.fields
     fields = [
-        PackedElementField(
-            name=name, offset=POINT_DTYPE.fields[name][1], type=u32 if name == "agent" else f64
-        )
+        PackedElementField(name=name, offset=layout[name][1], type=u32 if name == "agent" else f64)
         for name in POINT_DTYPE.names or ()
     ]
     msg = PointCloud(frame_id=FRAME_ID, point_stride=POINT_DTYPE.itemsize, fields=fields)
@@ -143,8 +142,12 @@ class TrackWriter:
         self._tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
         self._fh = open(self._tmp, "wb")  # noqa: SIM115 - closed in close()/abort()
         self._w = McapChunkWriter(
-            self._fh, chunk_size=chunk_size, compression=compression, level=compression_level,
-            profile="", library=f"hsitool {__version__}",
+            self._fh,
+            chunk_size=chunk_size,
+            compression=compression,
+            level=compression_level,
+            profile="",
+            library=f"hsitool {__version__}",
         )
         pc_class, self._template = _pointcloud_template()
         msgs = custom_messages()
@@ -178,6 +181,7 @@ class TrackWriter:
         self._frames = 0
         self._dropped: Counter[str] = Counter()
         self._closed = False
+        self.summary: WriteSummary
         self._goal_rows = 0
         self._static_time = 0
         self._goals = goals
@@ -282,7 +286,8 @@ class TrackWriter:
                 )
                 self._w.add_message(self._ch[AGENTS_TOPIC], t0, msg.SerializeToString())
             local_to_global[local] = idx
-        return local_to_global[codes]
+        out: np.ndarray = local_to_global[codes]
+        return out
 
     def _write_frames(self, batch: pa.RecordBatch) -> None:
         t = batch.column("t").to_numpy()
@@ -296,7 +301,7 @@ class TrackWriter:
             self._write_static(seconds_to_ns(float(t[0])))
         agent = self._agent_indices(batch)
         starts = np.flatnonzero(np.r_[True, t[1:] != t[:-1]])
-        ns = (np.round(t[starts] * 1e6).astype(np.int64) * 1000)
+        ns = np.round(t[starts] * 1e6).astype(np.int64) * 1000
         frame_of_row = np.repeat(np.arange(len(starts)), np.diff(np.r_[starts, len(t)]))
         key = frame_of_row.astype(np.int64) << 32 | agent.astype(np.int64)
         order: np.ndarray | None = None
@@ -343,7 +348,8 @@ class TrackWriter:
                 ts = ts + nv
             data = raw[s0 * stride : s1 * stride]
             add(
-                chan, stamp,
+                chan,
+                stamp,
                 join((template, b"\x0a", vlen(len(ts)), ts, b"\x32", vlen(len(data)), data)),
             )
         self._frames += len(starts)
@@ -380,7 +386,8 @@ class TrackWriter:
                 "dataset": self.source.dataset,
                 "source_file": self.source.source_file,
                 "run": self.source.run,
-                "frame_rate_hz": "" if self.source.frame_rate_hz is None
+                "frame_rate_hz": ""
+                if self.source.frame_rate_hz is None
                 else repr(float(self.source.frame_rate_hz)),
                 "units": "m, m/s, rad, s",
                 "conversions": self.source.conversions,
@@ -419,7 +426,10 @@ class TrackWriter:
         )
         log.debug(
             "wrote %s: %d states in %d frames, %d agents, %d rows dropped",
-            self.path, self._rows_written, self._frames, len(self._agent_kind),
+            self.path,
+            self._rows_written,
+            self._frames,
+            len(self._agent_kind),
             sum(self._dropped.values()),
         )
         return self.summary

@@ -79,8 +79,11 @@ def write_thor_tsv(
             if kept and (~missing).any():
                 mean = marks[~missing].mean(axis=0) / 1000.0
                 kind = (
-                    "robot" if body.startswith("Citi")
-                    else "object" if body in ("L_frame", "Velodyne") else "human"
+                    "robot"
+                    if body.startswith("Citi")
+                    else "object"
+                    if body in ("L_frame", "Velodyne")
+                    else "human"
                 )
                 _add(exp, t, f"thor/{run}/{body}", kind, mean)
         lines.append("\t".join(row))
@@ -118,8 +121,12 @@ def write_thor_mat(path: Path, n_frames: int = 50, seed: int = 1) -> tuple[Path,
     return path, exp
 
 
-MAGNI_BODIES = [("Helmet_2", "Carrier-Box"), ("Helmet_6", "Visitors-Alone"),
-                ("DARKO_Robot", "Robot"), ("LO1", "LO")]
+MAGNI_BODIES = [
+    ("Helmet_2", "Carrier-Box"),
+    ("Helmet_6", "Visitors-Alone"),
+    ("DARKO_Robot", "Robot"),
+    ("LO1", "LO"),
+]
 
 
 def write_magni_csv(path: Path, n_frames: int = 40, seed: int = 2) -> tuple[Path, Expected]:
@@ -173,7 +180,7 @@ def write_magni_csv(path: Path, n_frames: int = 40, seed: int = 2) -> tuple[Path
         for j, b in enumerate(names):
             if not missing[j]:
                 _add(exp, t, f"thor-magni/{run}/{b}", kinds[b], cents[j] / 1000.0)
-    path.write_text("\n".join(header + [",".join(cols)] + lines) + "\n")
+    path.write_text("\n".join([*header, ",".join(cols), *lines]) + "\n")
     return path, exp
 
 
@@ -209,8 +216,13 @@ def write_obsmat(path: Path, n_frames: int = 30, seed: int = 4) -> tuple[Path, E
             x, y, vx, vy = rng.uniform(-10, 10, 4)
             vals = [frame, ped, x, 0.0, y, vx, 0.0, vy]
             lines.append("".join(f"   {v:.7e}" for v in vals))
-            _add(exp, frame * 0.4 / 6, f"eth/seq/{ped}", "human",
-                 (float(f"{x:.7e}"), float(f"{y:.7e}"), 0.0),
-                 (float(f"{vx:.7e}"), float(f"{vy:.7e}"), np.nan))
+            _add(
+                exp,
+                frame * 0.4 / 6,
+                f"eth/seq/{ped}",
+                "human",
+                (float(f"{x:.7e}"), float(f"{y:.7e}"), 0.0),
+                (float(f"{vx:.7e}"), float(f"{vy:.7e}"), np.nan),
+            )
     path.write_bytes(("\r\n".join(lines) + "\r\n").encode())
     return path, exp

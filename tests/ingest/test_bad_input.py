@@ -20,8 +20,12 @@ from . import rawfiles
 def run_cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     return subprocess.run(
-        [sys.executable, "-m", "hsitool", *args], capture_output=True, text=True, cwd=cwd,
-        env=env, timeout=120,
+        [sys.executable, "-m", "hsitool", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        env=env,
+        timeout=120,
     )
 
 
@@ -92,8 +96,9 @@ def test_skip_policy_counts_bad_lines(tmp_path: Path, atc_src) -> None:
 def test_quiet_prints_no_summary(tmp_path: Path, atc_src) -> None:
     src, lines = atc_src
     src.write_text("\n".join(lines) + "\n")
-    proc = run_cli("--quiet", "ingest", "atc", str(src), "-o", str(tmp_path / "o.mcap"),
-                   cwd=tmp_path)
+    proc = run_cli(
+        "--quiet", "ingest", "atc", str(src), "-o", str(tmp_path / "o.mcap"), cwd=tmp_path
+    )
     assert proc.returncode == 0 and proc.stdout == "" and proc.stderr == ""
 
 
@@ -119,7 +124,7 @@ def test_empty_file(tmp_path: Path) -> None:
 def test_wrong_header_thor(tmp_path: Path) -> None:
     src, _ = rawfiles.write_thor_tsv(tmp_path / "Exp_1_run_1.tsv")
     text = src.read_text().splitlines()
-    src.write_text("\n".join(["hello world"] + text[1:]) + "\n")
+    src.write_text("\n".join(["hello world", *text[1:]]) + "\n")
     out = tmp_path / "o.mcap"
     proc = run_cli("ingest", "thor", str(src), "-o", str(out), cwd=tmp_path)
     assert_one_line_error(proc, "Exp_1_run_1.tsv:1:", "wrong header")
@@ -140,8 +145,22 @@ def test_missing_column_csv(tmp_path: Path) -> None:
     src = tmp_path / "t.csv"
     src.write_text("time,id,x,y\n0,a,1,2\n")
     out = tmp_path / "o.mcap"
-    proc = run_cli("ingest", "csv", str(src), "--time", "time", "--id", "id", "--x", "x",
-                   "--y", "py", "-o", str(out), cwd=tmp_path)
+    proc = run_cli(
+        "ingest",
+        "csv",
+        str(src),
+        "--time",
+        "time",
+        "--id",
+        "id",
+        "--x",
+        "x",
+        "--y",
+        "py",
+        "-o",
+        str(out),
+        cwd=tmp_path,
+    )
     assert_one_line_error(proc, "t.csv:1:", "field 'y'", "missing column 'py'")
     assert_no_output(tmp_path, out)
 

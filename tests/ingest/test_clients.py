@@ -74,14 +74,25 @@ def _rerun() -> Path:
 
 def test_rerun_converts_log_with_agent_positions(atc_log: Path, tmp_path: Path) -> None:
     exe = _rerun()
-    env = {**os.environ, **{k: str(tmp_path / "xdg") for k in (
-        "XDG_CONFIG_HOME", "XDG_DATA_HOME", "XDG_CACHE_HOME", "XDG_STATE_HOME")}}
+    env = {
+        **os.environ,
+        **{
+            k: str(tmp_path / "xdg")
+            for k in ("XDG_CONFIG_HOME", "XDG_DATA_HOME", "XDG_CACHE_HOME", "XDG_STATE_HOME")
+        },
+    }
     rrd = tmp_path / "atc.rrd"
-    proc = subprocess.run([str(exe), "mcap", "convert", str(atc_log), "-o", str(rrd)],
-                          capture_output=True, text=True, env=env, timeout=120)
+    proc = subprocess.run(
+        [str(exe), "mcap", "convert", str(atc_log), "-o", str(rrd)],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr
-    stats = subprocess.run([str(exe), "rrd", "stats", str(rrd)], capture_output=True, text=True,
-                           env=env, timeout=120)
+    stats = subprocess.run(
+        [str(exe), "rrd", "stats", str(rrd)], capture_output=True, text=True, env=env, timeout=120
+    )
     assert stats.returncode == 0 and "Points3D:positions" in stats.stdout
 
     from rerun.chunk import RrdReader

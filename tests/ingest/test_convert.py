@@ -9,6 +9,7 @@ import pyarrow as pa
 import pytest
 
 from hsitool.ingest import convert, read_agents, read_goals, read_metadata, read_tracks
+
 from . import rawfiles
 
 KEYS = [("t", "ascending"), ("agent_id", "ascending")]
@@ -26,8 +27,12 @@ def assert_matches(got: pa.Table, exp: dict[str, list], cols=("x", "y", "z")) ->
     np.testing.assert_allclose(got.column("t").to_numpy(), want.column("t").to_numpy(), atol=1e-6)
     for c in cols:
         np.testing.assert_allclose(
-            got.column(c).to_numpy(), want.column(c).to_numpy(), atol=1e-9, rtol=1e-9,
-            equal_nan=True, err_msg=c,
+            got.column(c).to_numpy(),
+            want.column(c).to_numpy(),
+            atol=1e-9,
+            rtol=1e-9,
+            equal_nan=True,
+            err_msg=c,
         )
 
 
@@ -37,7 +42,8 @@ def assert_same(a: pa.Table, b: pa.Table) -> None:
     for name in a.column_names:
         np.testing.assert_array_equal(
             a.column(name).to_numpy(zero_copy_only=False),
-            b.column(name).to_numpy(zero_copy_only=False), err_msg=name,
+            b.column(name).to_numpy(zero_copy_only=False),
+            err_msg=name,
         )
 
 
@@ -56,7 +62,9 @@ def test_thor_tsv_roundtrip_zero_markers_and_bodies(tmp_path: Path) -> None:
     got = tracks(out)
     assert_matches(got, exp)
     assert set(got.column("agent_id").to_pylist()) == {
-        "thor/Exp_1_run_1/Helmet_2", "thor/Exp_1_run_1/Helmet_3", "thor/Exp_1_run_1/Citi_1"
+        "thor/Exp_1_run_1/Helmet_2",
+        "thor/Exp_1_run_1/Helmet_3",
+        "thor/Exp_1_run_1/Citi_1",
     }
     meta = read_metadata(out)
     assert_accounted(summary, meta)
@@ -68,9 +76,12 @@ def test_thor_tsv_roundtrip_zero_markers_and_bodies(tmp_path: Path) -> None:
     assert goals.column("goal_id").to_pylist() == ["G1", "G2", "G3", "G4", "G5"]
     np.testing.assert_allclose(goals.column("x").to_numpy()[0], 3.91515)
     agents = read_agents(out)
-    assert dict(zip(agents["source_name"].to_pylist(), agents["kind"].to_pylist(), strict=True))[
-        "Citi_1"
-    ] == "robot"
+    assert (
+        dict(zip(agents["source_name"].to_pylist(), agents["kind"].to_pylist(), strict=True))[
+            "Citi_1"
+        ]
+        == "robot"
+    )
 
 
 def test_thor_tsv_keep_bodies(tmp_path: Path) -> None:
@@ -103,7 +114,9 @@ def test_thor_mat_v73_hdf5(tmp_path: Path) -> None:
         rb["Positions"] = pos.T
         refs = []
         for i, b in enumerate(bodies):
-            ds = f.create_dataset(f"#refs#/n{i}", data=np.array([ord(c) for c in b], "<u2")[:, None])
+            ds = f.create_dataset(
+                f"#refs#/n{i}", data=np.array([ord(c) for c in b], "<u2")[:, None]
+            )
             refs.append(ds.ref)
         rb.create_dataset("Name", data=np.array(refs, dtype=h5py.ref_dtype)[None, :])
     out = tmp_path / "run.mcap"
@@ -111,8 +124,9 @@ def test_thor_mat_v73_hdf5(tmp_path: Path) -> None:
     got = tracks(out)
     assert got.num_rows == 8
     row = got.filter(pa.compute.equal(got["agent_id"], "thor/Exp_1_run_4/Citi_1")).slice(1, 1)
-    np.testing.assert_allclose([row["x"][0].as_py(), row["z"][0].as_py()],
-                               [pos[1, 0, 1] / 1000, pos[1, 2, 1] / 1000])
+    np.testing.assert_allclose(
+        [row["x"][0].as_py(), row["z"][0].as_py()], [pos[1, 0, 1] / 1000, pos[1, 2, 1] / 1000]
+    )
 
 
 def test_magni_roundtrip_duplicates_and_roles(tmp_path: Path) -> None:
@@ -144,8 +158,21 @@ def test_atc_roundtrip_velocity_heading_namespaced(tmp_path: Path) -> None:
 def test_obsmat_whitespace_xzy_order(tmp_path: Path) -> None:
     src, exp = rawfiles.write_obsmat(tmp_path / "obsmat.txt")
     out = tmp_path / "e.mcap"
-    convert(src, out, fmt="csv", sep="whitespace", time="0", id="1", x="2", y="4", vx="5",
-            vy="7", time_scale=0.4 / 6, dataset="eth", run="seq")
+    convert(
+        src,
+        out,
+        fmt="csv",
+        sep="whitespace",
+        time="0",
+        id="1",
+        x="2",
+        y="4",
+        vx="5",
+        vy="7",
+        time_scale=0.4 / 6,
+        dataset="eth",
+        run="seq",
+    )
     assert_matches(tracks(out), exp, cols=("x", "y", "z", "vx", "vy", "heading"))
 
 
@@ -155,8 +182,20 @@ def test_csv_units_names_and_kind_column(tmp_path: Path) -> None:
         "time_ms,who,px,py,role\n0,a,1000,2000,Visitor\n0,r,0,0,robot\n40,a,1100,2100,Visitor\n"
     )
     out = tmp_path / "c.mcap"
-    convert(src, out, fmt="csv", time="time_ms", id="who", x="px", y="py", kind_col="role",
-            units="mm", time_scale=0.001, dataset="lab", run="day1")
+    convert(
+        src,
+        out,
+        fmt="csv",
+        time="time_ms",
+        id="who",
+        x="px",
+        y="py",
+        kind_col="role",
+        units="mm",
+        time_scale=0.001,
+        dataset="lab",
+        run="day1",
+    )
     got = tracks(out)
     assert got["agent_id"].to_pylist() == ["lab/day1/a", "lab/day1/r", "lab/day1/a"]
     assert got["kind"].to_pylist() == ["human", "robot", "human"]
@@ -168,8 +207,12 @@ def test_csv_units_names_and_kind_column(tmp_path: Path) -> None:
 def test_same_names_in_two_runs_do_not_collide(tmp_path: Path) -> None:
     a, _ = rawfiles.write_atc_csv(tmp_path / "atc-20121114.csv")
     b, _ = rawfiles.write_atc_csv(tmp_path / "atc-20121121.csv")
-    ids_a = set(read_agents(convert(a, tmp_path / "a.mcap", fmt="atc").path)["agent_id"].to_pylist())
-    ids_b = set(read_agents(convert(b, tmp_path / "b.mcap", fmt="atc").path)["agent_id"].to_pylist())
+    ids_a = set(
+        read_agents(convert(a, tmp_path / "a.mcap", fmt="atc").path)["agent_id"].to_pylist()
+    )
+    ids_b = set(
+        read_agents(convert(b, tmp_path / "b.mcap", fmt="atc").path)["agent_id"].to_pylist()
+    )
     assert ids_a and ids_b and not ids_a & ids_b
 
 
@@ -179,13 +222,20 @@ def test_same_names_in_two_runs_do_not_collide(tmp_path: Path) -> None:
         ("thor", rawfiles.write_thor_tsv, {}),
         ("thor-magni", rawfiles.write_magni_csv, {}),
         ("atc", rawfiles.write_atc_csv, {}),
-        ("csv", rawfiles.write_obsmat,
-         {"sep": "whitespace", "time": "0", "id": "1", "x": "2", "y": "4"}),
+        (
+            "csv",
+            rawfiles.write_obsmat,
+            {"sep": "whitespace", "time": "0", "id": "1", "x": "2", "y": "4"},
+        ),
     ],
 )
 def test_block_size_does_not_change_output(tmp_path: Path, fmt, writer, opts) -> None:
-    name = {"thor": "Exp_1_run_1.tsv", "thor-magni": "THOR-Magni_1.csv", "atc": "atc-20121114.csv",
-            "csv": "obsmat.txt"}[fmt]
+    name = {
+        "thor": "Exp_1_run_1.tsv",
+        "thor-magni": "THOR-Magni_1.csv",
+        "atc": "atc-20121114.csv",
+        "csv": "obsmat.txt",
+    }[fmt]
     src, _ = writer(tmp_path / name)
     small = convert(src, tmp_path / "small.mcap", fmt=fmt, block_bytes=1024, **opts)
     big = convert(src, tmp_path / "big.mcap", fmt=fmt, **opts)
@@ -195,8 +245,11 @@ def test_block_size_does_not_change_output(tmp_path: Path, fmt, writer, opts) ->
 
 def test_sorted_csv_external_sort_equals_in_memory(tmp_path: Path) -> None:
     rng = np.random.default_rng(5)
-    rows = [(round(float(t), 2), f"p{i}", float(x)) for i in range(20)
-            for t, x in zip(np.sort(rng.uniform(0, 50, 30)), rng.normal(0, 3, 30), strict=True)]
+    rows = [
+        (round(float(t), 2), f"p{i}", float(x))
+        for i in range(20)
+        for t, x in zip(np.sort(rng.uniform(0, 50, 30)), rng.normal(0, 3, 30), strict=True)
+    ]
     src = tmp_path / "tracklets.csv"
     src.write_text("t,id,x,y\n" + "".join(f"{t},{i},{x},{-x}\n" for t, i, x in rows))
     opts = {"time": "t", "id": "id", "x": "x", "y": "y", "sort": True}

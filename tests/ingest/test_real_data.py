@@ -1,4 +1,4 @@
-"""Real excerpts in ../shared/data/real converted with ``ingest csv`` end to end (skip if absent)."""
+"""Real excerpts in ../shared/data/real converted with ``ingest csv`` (skipped when absent)."""
 
 from __future__ import annotations
 
@@ -25,16 +25,45 @@ def _need(path: Path) -> Path:
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "hsitool", *args], capture_output=True,
-                          text=True, timeout=180, env={**os.environ, "OMP_NUM_THREADS": "1"})
+    return subprocess.run(
+        [sys.executable, "-m", "hsitool", *args],
+        capture_output=True,
+        text=True,
+        timeout=180,
+        env={**os.environ, "OMP_NUM_THREADS": "1"},
+    )
 
 
 def test_eth_obsmat(tmp_path: Path) -> None:
     src = _need(REAL / "eth_ucy" / "seq_eth" / "obsmat.txt")
     out = tmp_path / "eth.mcap"
-    proc = _cli("ingest", "csv", str(src), "--sep", "whitespace", "--time", "0", "--id", "1",
-                "--x", "2", "--y", "4", "--vx", "5", "--vy", "7", "--time-scale", str(0.4 / 6),
-                "--dataset", "eth", "--run", "seq_eth", "-o", str(out))
+    proc = _cli(
+        "ingest",
+        "csv",
+        str(src),
+        "--sep",
+        "whitespace",
+        "--time",
+        "0",
+        "--id",
+        "1",
+        "--x",
+        "2",
+        "--y",
+        "4",
+        "--vx",
+        "5",
+        "--vy",
+        "7",
+        "--time-scale",
+        str(0.4 / 6),
+        "--dataset",
+        "eth",
+        "--run",
+        "seq_eth",
+        "-o",
+        str(out),
+    )
     assert proc.returncode == 0, proc.stderr
     table = pa.Table.from_batches(list(read_tracks(out)))
     n_lines = sum(1 for line in src.read_text().splitlines() if line.strip())
@@ -52,9 +81,29 @@ def test_eth_obsmat(tmp_path: Path) -> None:
 def test_thor_magni_tracklets(tmp_path: Path) -> None:
     src = _need(REAL / "thor_magni" / "challenge_Scenario_5_tracklets_2.5Hz.csv")
     out = tmp_path / "magni.mcap"
-    base = ["ingest", "csv", str(src), "--time", "Time", "--id", "ag_id", "--x", "x", "--y",
-            "y", "--z", "z", "--kind-col", "data_label", "--dataset", "thor-magni", "--run",
-            "sc5", "-o", str(out)]
+    base = [
+        "ingest",
+        "csv",
+        str(src),
+        "--time",
+        "Time",
+        "--id",
+        "ag_id",
+        "--x",
+        "x",
+        "--y",
+        "y",
+        "--z",
+        "z",
+        "--kind-col",
+        "data_label",
+        "--dataset",
+        "thor-magni",
+        "--run",
+        "sc5",
+        "-o",
+        str(out),
+    ]
     unsorted = _cli(*base)
     assert unsorted.returncode == 2 and "time goes back" in unsorted.stderr
     proc = _cli(*base, "--sort")
