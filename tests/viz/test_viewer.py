@@ -81,3 +81,52 @@ def test_screenshot_at_a_chosen_time(
     from hsitool.viz.style import VO_INSIDE_COLOUR
 
     assert _count(_pixels(png), WORLD, VO_INSIDE_COLOUR) > 100
+
+
+@pytest.mark.slow
+def test_connect_streams_to_a_running_viewer(
+    bundle: Bundle, tmp_path: Path, rerun_env: dict[str, str]
+) -> None:
+    """A headless viewer we start receives the recording, blueprint included."""
+    import subprocess
+    import time
+
+    from rerun.experimental import ViewerClient
+
+    from hsitool.viz.screenshot import _free_port, rerun_executable, viewer_env
+
+    port = _free_port()
+    url = f"rerun+http://127.0.0.1:{port}/proxy"
+    proc = subprocess.Popen(
+        [rerun_executable(), "--headless", "--port", str(port), "--renderer", "vulkan"],
+        env=viewer_env(rerun_env),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                client = ViewerClient.connect(url)
+                client.get_state()
+                break
+            except Exception:
+                if time.monotonic() > deadline or proc.poll() is not None:
+                    raise
+                time.sleep(0.3)
+        out = write_recording(
+            bundle.log, tmp_path / "tee.rrd", features=bundle.features, connect=url
+        )
+        assert out.is_file()  # the file is written too (tee)
+        lines: dict[str, tuple[int, int]] = {}
+        while time.monotonic() < deadline:
+            state = client.get_state()
+            lines = {t.name: (t.start, t.end) for r in state.recordings for t in r.timelines}
+            if "time" in lines and {v.name for v in state.views} >= {"World", "v"}:
+                break
+            time.sleep(0.3)
+        assert lines["time"] == (0, 19_900_000_000)
+        assert lines["sample"] == (0, 199)
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
