@@ -187,7 +187,7 @@ STAGES: dict[str, Stage] = {
         "features",
         _features,
         ("ingest",),
-        ("hsitool.features:compute_features",),
+        ("hsitool.features:compute_features", "hsitool.features.params:FeatureParams"),
         ("log_path", "out_dir"),
     ),
     "discover": Stage(

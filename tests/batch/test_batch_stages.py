@@ -57,3 +57,11 @@ def test_options_are_normalised_to_json_values() -> None:
     assert opts == {"features": {"goals": "g.csv", "eta0": 2.0, "agents": ["a", "b"]}}
     with pytest.raises(BatchError, match="not JSON"):
         normalise_options({"features": {"bad": object()}})
+
+
+def test_unknown_features_option_is_rejected_through_its_params() -> None:
+    pytest.importorskip("hsitool.features.params")
+    ok = {"features": {"scenario": "moving-obstacles", "max_gap": 1.0}}
+    assert [s.name for s in resolve_stages(["features"], "mcap", ok)] == ["features"]
+    with pytest.raises(BatchError, match=r"unknown option\(s\) \['scenaro'\]"):
+        resolve_stages(["features"], "mcap", {"features": {"scenaro": "human-goal"}})
