@@ -109,6 +109,7 @@ def vo_triangle(
     c2 = cross(b1x, b1y, b2x, b2y, px, py)
     c3 = cross(b2x, b2y, ox, oy, px, py)
     inside = ((c1 >= 0) & (c2 >= 0) & (c3 >= 0)) | ((c1 <= 0) & (c2 <= 0) & (c3 <= 0))
+    inside &= np.hypot(wx, wy) > 0  # P on the apex (no relative motion) is no collision course
     lx, ly, _ = _unit(b1x - ox, b1y - oy)
     rx, ry, _ = _unit(b2x - ox, b2y - oy)
     d_bp = np.minimum(_line_dist(px, py, ox, oy, lx, ly), _line_dist(px, py, ox, oy, rx, ry))
