@@ -2,9 +2,9 @@
 
 ``traces.parquet`` rows (t, agent_id, variable, actual, causal, non_causal) become
 ``prediction/<var>/<agent>/{actual,causal,non_causal}`` series (one ``send_columns`` call each, an
-empty row wherever the trace jumps by more than the gap bound, so plots show gaps between test
-segments), and ``metrics.md`` (or a table built from ``metrics.json``) becomes the
-``prediction/nmae`` text document.
+empty row wherever the segment changes or the trace jumps by more than the gap bound, so plots
+show gaps between test segments), and ``metrics.md`` (or a table built from ``metrics.json``)
+becomes the ``prediction/nmae`` text document.
 """
 
 from __future__ import annotations
@@ -107,6 +107,8 @@ def _read_traces(
     missing = [c for c in need if c not in table.column_names]
     if missing:
         raise InputError(path, f"traces lack columns {missing}", field=missing[0])
+    if "segment" in table.column_names:
+        need.append("segment")
     table = table.select(need)
     table = table.set_column(1, "agent_id", pc.cast(table.column("agent_id"), pa.string()))
     table = table.set_column(2, "variable", pc.cast(table.column("variable"), pa.string()))
@@ -177,13 +179,20 @@ def log_predictions(rec: Any, axis: TimeAxis, pred: Predictions, *, gap_s: float
         rows = traces.slice(a, b - a)
         v, aid = str(var[a].as_py()), str(agent[a].as_py())
         t = np.asarray(rows.column("t").to_numpy(), dtype=np.float64)
-        jumps = np.flatnonzero(np.diff(t) > gap_s) + 1
+        step = np.diff(t)
+        gap = max(gap_s, 5.0 * float(np.median(step))) if len(step) else gap_s
+        cut = step > gap
+        if "segment" in rows.column_names:
+            cut |= np.diff(rows.column("segment").to_numpy()) != 0
+        jumps = np.flatnonzero(cut) + 1
         times = np.insert(t, jumps, 0.5 * (t[jumps - 1] + t[jumps]))
         data_pos = np.arange(len(t)) + np.searchsorted(jumps, np.arange(len(t)), side="right")
         samples = axis.samples_of(times)
         for series in SERIES:
             vals = np.asarray(pc.fill_null(rows.column(series), np.nan).to_numpy(), dtype=float)
             ok = np.isfinite(vals)
+            if not ok.any():
+                continue
             lengths = np.zeros(len(times), dtype=np.int64)
             lengths[data_pos[ok]] = 1
             path = entity("prediction", v, aid, series)

@@ -101,6 +101,7 @@ def screenshot(
         except Exception as err:  # the bindings raise RuntimeError subclasses
             raise VizError(f"cannot start a headless Rerun viewer ({err})") from err
     try:
+        _wait_up(viewer, timeout)
         viewer.open(str(rrd))
         line = _wait_loaded(viewer, timeline, timeout)
         time.sleep(settle)
@@ -131,6 +132,19 @@ def screenshot(
     if not png.is_file():
         raise VizError(f"the viewer wrote no screenshot to {png}")
     return png
+
+
+def _wait_up(viewer: Any, timeout: float) -> None:
+    """Wait until the spawned viewer answers on its port."""
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            viewer.get_state()
+            return
+        except ConnectionError:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.3)
 
 
 def _wait_loaded(viewer: Any, timeline: str, timeout: float) -> Any:

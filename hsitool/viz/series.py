@@ -129,6 +129,8 @@ def log_features(
         for var in variables:
             vals = _f64(rows, var)
             ok = np.isfinite(vals)
+            if not ok.any():  # nothing to plot (e.g. no goal: no theta_g); never an empty chunk
+                continue
             path = entity("series", aid, var)
             rec.send_columns(
                 path,
@@ -142,7 +144,7 @@ def log_features(
                 static=True,
                 strict=True,
             )
-            if subsampled:
+            if subsampled and (ok & kept).any():
                 mark = ok & kept
                 keep = np.zeros(len(r.times), dtype=bool)
                 keep[r.data_pos[mark]] = True

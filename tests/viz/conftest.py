@@ -91,13 +91,11 @@ def write_log(path: Path, tracks: pa.Table) -> None:
 
 
 def _features(tracks: pa.Table) -> pa.Table:
-    """Features per the contracts (moving-obstacles columns included), robot excluded."""
+    """Features per the contracts (moving-obstacles columns included)."""
     out = []
     robot = tracks.filter(pa.compute.equal(tracks.column("agent_id"), "robot/1")).to_pandas()
     robot = robot.set_index("t")
     for aid, (kind, _start, goals) in AGENTS.items():
-        if kind != "human":
-            continue
         df = tracks.filter(pa.compute.equal(tracks.column("agent_id"), aid)).to_pandas()
         t = df["t"].to_numpy()
         seg = np.cumsum(np.r_[0, np.diff(t) > 0.5]).astype(np.int32)
@@ -106,10 +104,14 @@ def _features(tracks: pa.Table) -> pa.Table:
         reached = np.maximum.accumulate(dists[goals[0]] < 0.5)
         goal = np.where(reached, goals[-1], goals[0])
         goal = np.where(np.arange(len(t)) < 3, None, goal)  # no goal during the first rows
+        if kind == "robot":  # the robot has no goals: no theta_g, d_g; its own VO is not drawn
+            goal = np.full(len(t), None)
+            rx, ry = x + 50.0, y + 50.0
         gx = np.array([GOALS[g][0] if g else np.nan for g in goal])
         gy = np.array([GOALS[g][1] if g else np.nan for g in goal])
-        rx = robot.loc[t, "x"].to_numpy()
-        ry = robot.loc[t, "y"].to_numpy()
+        if kind != "robot":
+            rx = robot.loc[t, "x"].to_numpy()
+            ry = robot.loc[t, "y"].to_numpy()
         od = np.hypot(rx - x, ry - y)
         active = od < 6.0
         nan = np.full(len(t), np.nan)
@@ -131,8 +133,12 @@ def _features(tracks: pa.Table) -> pa.Table:
                     "d_g": np.hypot(gx - x, gy - y),
                     "v": np.hypot(vx, vy),
                     "kept": np.arange(len(t)) % 2 == 0,
-                    "obstacle_id": pa.array(["robot/1" if a else None for a in active]),
-                    "obstacle_kind": pa.array(["robot" if a else None for a in active]),
+                    "obstacle_id": pa.array(
+                        ["robot/1" if a else None for a in active], pa.string()
+                    ),
+                    "obstacle_kind": pa.array(
+                        ["robot" if a else None for a in active], pa.string()
+                    ),
                     "obstacle_dist": np.where(active, od, nan),
                     "inside_vo": pa.array(active & (np.arange(len(t)) % 10 < 5)),
                     "d_op": np.where(active, od * 0.5, nan),

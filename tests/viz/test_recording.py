@@ -55,7 +55,11 @@ def test_entities_of_every_part(full: tuple[Path, dict]) -> None:
     assert not missing
     # ids with '/' stay one path part: no entity named after a fragment of an id
     assert "/world/agents/thor" not in ents and "/world/agents/robot" not in ents
-    assert path("series", "robot/1", "v") not in ents  # the robot has no features
+    # the robot has no goal: its speed is plotted, its goal variables (all NaN) are not
+    assert path("series", "robot/1", "v") in ents
+    assert path("series", "robot/1", "theta_g") not in ents
+    assert path("series", "robot/1", "v", "kept") in ents
+    assert path("series", "robot/1", "d_g", "kept") not in ents
 
 
 def test_agent_rows_positions_and_style(full: tuple[Path, dict], bundle: Bundle) -> None:

@@ -50,6 +50,8 @@ def read_rrd(path: Path) -> dict[str, Entity]:
     out: dict[str, Entity] = defaultdict(Entity)
     for chunk in store.stream():
         batch = chunk.to_record_batch()
+        # an empty temporal chunk makes the 0.41 viewer panic (time range MIN..MAX)
+        assert chunk.is_static or batch.num_rows > 0, f"empty chunk at {chunk.entity_path}"
         ent = out[chunk.entity_path]
         (ent.static if chunk.is_static else ent.temporal).append(batch)
     return dict(out)
