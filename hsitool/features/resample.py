@@ -1,7 +1,8 @@
 """Streaming resampling of every agent's track onto one regular time grid.
 
-The grid is ``t_k = k * dt`` (k integer, absolute clock), shared by all agents so that time steps
-line up across agents. Between two consecutive observations of an agent at most ``max_gap`` apart
+The grid is ``t_k = t_0 + k * dt`` (k integer, t_0 the log's first time stamp), shared by all
+agents so that time steps line up across agents (a log already sampled at the rate is not
+interpolated at all). Between two consecutive observations of an agent at most ``max_gap`` apart
 the position is interpolated linearly; a longer gap ends the segment (never interpolated across)
 and the next observation starts a new one. A segment is also cut every ``max_segment`` samples so
 that no per-agent buffer grows without bound. All of it is vectorised over a whole chunk; the only
@@ -19,7 +20,7 @@ __all__ = ["SAMPLE_DTYPE", "Resampler"]
 SAMPLE_DTYPE = np.dtype(
     [
         ("code", "<i4"),  # agent index (order of first appearance)
-        ("k", "<i8"),  # grid index: t = k * dt
+        ("k", "<i8"),  # grid index: t = origin + k * dt
         ("seg", "<i4"),  # segment number of the agent
         ("x", "<f8"),
         ("y", "<f8"),
@@ -67,6 +68,7 @@ class Resampler:
 
     def __init__(self, dt: float, max_gap: float, max_segment: int, n_agents: int = 0) -> None:
         self.dt = float(dt)
+        self.origin: float | None = None  # grid origin: the first time stamp pushed
         self.max_gap = float(max_gap)
         self.max_segment = int(max_segment)
         self.isolated = 0  # observations that formed a segment of their own (no grid sample)
@@ -117,6 +119,9 @@ class Resampler:
         """
         if len(code) == 0:
             return np.empty(0, SAMPLE_DTYPE)
+        if self.origin is None:
+            self.origin = float(t[0])
+        t = t - self.origin
         self._grow(int(code.max()) + 1)
         # the carried last observation of each agent present in this chunk, then the chunk
         present = np.unique(code)
@@ -221,7 +226,7 @@ class Resampler:
         alive = (
             self.has_carry[codes]
             & (self.carry_gapseg[codes] == self.s_gapseg[codes])
-            & (self.last_t[codes] + self.max_gap * (1 + 1e-9) >= t_read)
+            & (self.last_t[codes] + self.max_gap * (1 + 1e-9) >= t_read - (self.origin or 0.0))
         )
         return np.where(alive, self.s_seg[codes], -1)
 

@@ -167,7 +167,7 @@ class SegmentWriter:
         take_code = pa.array(code.astype(np.int64))
         ids, kinds = self.agents.arrays()
         cols: dict[str, Any] = {
-            "t": arr["k"].astype(np.float64) * self.dt,
+            "t": (self.resampler.origin or 0.0) + arr["k"].astype(np.float64) * self.dt,
             "agent_id": ids.take(take_code),
             "kind": kinds.take(take_code),
             "segment": arr["seg"].astype(np.int32),

@@ -162,7 +162,8 @@ class FeatureStream:
         samples = self.resampler.push(code, cols["t"], cols["x"], cols["y"], cols["vx"], cols["vy"])
         pool = np.concatenate([self.pool, samples]) if len(self.pool) else samples
         t_read = float(cols["t"][-1])
-        k_final = math.floor((t_read - self.resampler.max_gap) / self.resampler.dt - 1e-6)
+        rel = t_read - (self.resampler.origin or 0.0)
+        k_final = math.floor((rel - self.resampler.max_gap) / self.resampler.dt - 1e-6)
         is_final = pool["k"] <= k_final
         if is_final.any():
             self._finalise(pool[is_final])

@@ -153,7 +153,7 @@ def test_bad_inputs(log_factory, tmp_path: Path) -> None:  # type: ignore[no-unt
     with pytest.raises(FeaturesError, match="risk"):
         compute_features(log, tmp_path / "out", risk="nope")
     (tmp_path / "goals.csv").write_text("id,x,y\nA,1,zz\n")
-    with pytest.raises(InputError, match="goals.csv:2"):
+    with pytest.raises(InputError, match=r"goals\.csv:2"):
         compute_features(log, tmp_path / "out", goals=tmp_path / "goals.csv")
     assert not (tmp_path / "out").exists()  # nothing half-written
 
