@@ -259,7 +259,7 @@ class WorldLogger:
             if not strips:
                 continue
             style = self.styles.get(aid)
-            colour = (*(style.colour if style else (150, 150, 150)), 150)
+            colour = (*(style.colour if style else (150, 150, 150)), 90)
             self.rec.log(
                 entity("world", "tracks", aid),
                 rr.LineStrips2D(strips, colors=[colour], radii=[0.03], draw_order=20.0),
