@@ -7,7 +7,7 @@ See ``docs/batch.md``.
 """
 
 from hsitool.batch.names import log_names, sanitise_name
-from hsitool.batch.pool import POOLED_DIR, pool_features
+from hsitool.batch.pool import POOLED_DIR, POOLED_GRAPH_DIR, discover_pooled, pool_features
 from hsitool.batch.runner import DEFAULT_STAGES, open_client, run
 from hsitool.batch.stages import FORMATS, STAGE_ORDER, STAGES, Stage, StageContext, StageOutcome
 from hsitool.batch.summary import BatchSummary, LogResult
@@ -17,6 +17,7 @@ __all__ = [
     "DEFAULT_STAGES",
     "FORMATS",
     "POOLED_DIR",
+    "POOLED_GRAPH_DIR",
     "STAGES",
     "STAGE_ORDER",
     "BatchSummary",
@@ -25,6 +26,7 @@ __all__ = [
     "Stage",
     "StageContext",
     "StageOutcome",
+    "discover_pooled",
     "log_names",
     "open_client",
     "pool_features",

@@ -69,6 +69,12 @@ def register(app: typer.Typer) -> None:
         pool: Annotated[
             bool, typer.Option("--pool/--no-pool", help="Pool all logs' features in OUT/_pooled.")
         ] = True,
+        discover_pooled: Annotated[
+            bool,
+            typer.Option(
+                "--discover-pooled", help="Also discover one graph over all logs' features."
+            ),
+        ] = False,
     ) -> None:
         """Run the stages over many logs as tasks on a Dask cluster (local by default).
 
@@ -92,6 +98,7 @@ def register(app: typer.Typer) -> None:
             resume=resume,
             stage_options=parse_options(option or []),
             pool=pool,
+            discover_pooled=discover_pooled,
         )
         counts = ", ".join(
             f"{summary.count(s)} {s}"
@@ -104,6 +111,8 @@ def register(app: typer.Typer) -> None:
                 typer.echo(f"  failed {result.name}: {result.error}")
         if summary.pooled:
             typer.echo(f"pooled features: {summary.pooled}")
+        if summary.pooled_graph:
+            typer.echo(f"pooled graph: {summary.pooled_graph}")
         typer.echo(f"summary: {Path(summary.out_dir) / 'summary.md'}")
         if not summary.ok:
             raise typer.Exit(1)

@@ -9,8 +9,9 @@ rebuilt only when some log's features changed (their manifests are fingerprinted
 
 from __future__ import annotations
 
+import json
 import logging
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -18,12 +19,20 @@ from hsitool.atomic import atomic_dir
 from hsitool.errors import BatchError
 from hsitool.manifest import file_sha256, read_manifest, write_manifest
 
-__all__ = ["POOLED_DIR", "POOLED_STAGE", "feature_logs", "pool_features"]
+__all__ = [
+    "POOLED_DIR",
+    "POOLED_GRAPH_DIR",
+    "POOLED_STAGE",
+    "discover_pooled",
+    "feature_logs",
+    "pool_features",
+]
 
 log = logging.getLogger(__name__)
 
 POOLED_DIR = "_pooled"
 POOLED_STAGE = "features-pooled"
+POOLED_GRAPH_DIR = "_pooled_discover"
 
 
 def feature_logs(out_dir: Path) -> list[str]:
@@ -120,4 +129,42 @@ def pool_features(out_dir: str | Path, logs: Sequence[str] | None = None) -> Pat
             extra={"sources": sources, "logs": counts, "agent_id_format": "<log>/<agent_id>"},
         )
     log.info("pooled features of %d logs into %s", len(names), dest)
+    return dest
+
+
+def _same(recorded: Mapping[str, Any], options: Mapping[str, Any]) -> bool:
+    def norm(value: Any) -> str:
+        return json.dumps(value, sort_keys=True, default=str)
+
+    return all(norm(recorded.get(k)) == norm(v) for k, v in options.items())
+
+
+def discover_pooled(out_dir: str | Path, options: Mapping[str, Any] | None = None) -> Path:
+    """``run_discover`` over ``out_dir/_pooled`` into ``out_dir/_pooled_discover``.
+
+    Skipped when that folder's manifest already records the same pooled features (hash) and
+    the same ``options``. Runs with BLAS/OpenMP pinned to one thread (it is meant to run as a
+    cluster task next to others).
+    """
+    from hsitool.causal import run_discover
+
+    from .task import pinned_threads
+
+    out = Path(out_dir)
+    pooled, dest = out / POOLED_DIR, out / POOLED_GRAPH_DIR
+    if not (pooled / "features").is_dir():
+        raise BatchError(f"{out}: no pooled features (run pool_features first)")
+    opts = dict(options or {})
+    digest = file_sha256(pooled)
+    previous = read_manifest(dest)
+    if (
+        previous is not None
+        and (previous.get("inputs") or [{}])[0].get("sha256") == digest
+        and _same(previous.get("params", {}), opts)
+        and (dest / "graph.json").is_file()
+    ):
+        log.info("pooled graph up to date: %s", dest)
+        return dest
+    with pinned_threads():
+        run_discover(pooled, dest, **opts)
     return dest

@@ -23,6 +23,7 @@ from hsitool.errors import BatchError, HsiError
 from hsitool.progress import progress
 
 from .names import log_names
+from .pool import discover_pooled as discover_pooled_task
 from .pool import pool_features
 from .stages import STAGE_ORDER, Stage, normalise_options, resolve_stages
 from .summary import BatchSummary, LogResult, write_summary
@@ -206,6 +207,16 @@ def _pool(client: Client, out: Path, results: Sequence[LogResult]) -> str | None
     return str(pooled)
 
 
+def _discover_pooled(client: Client, out: Path, options: Mapping[str, Any]) -> str | None:
+    try:
+        graph: Path = client.submit(discover_pooled_task, out, options, pure=False).result()
+    except Exception as err:
+        text = str(err) if isinstance(err, HsiError) else f"{type(err).__name__}: {err}"
+        log.warning("pooled discovery failed: %s", text)
+        return None
+    return str(graph)
+
+
 def run(
     inputs: Sequence[str | Path],
     out_dir: str | Path,
@@ -218,12 +229,15 @@ def run(
     resume: bool = True,
     stage_options: Mapping[str, Mapping[str, Any]] | None = None,
     pool: bool = True,
+    discover_pooled: bool = False,
 ) -> BatchSummary:
     """Process every log in ``inputs`` through ``stages`` on a Dask cluster.
 
     Outputs go to ``out_dir/<log>/`` (see :mod:`hsitool.batch.stages`), the summary to
     ``out_dir/summary.json`` and ``summary.md``; with a features stage and ``pool``, the features
-    of all finished logs are pooled in ``out_dir/_pooled`` (:func:`pool_features`).
+    of all finished logs are pooled in ``out_dir/_pooled`` (:func:`pool_features`), and with
+    ``discover_pooled`` a discovery over them (``stage_options["discover"]``) runs as one more
+    task into ``out_dir/_pooled_discover``.
     ``stage_options`` maps a stage name to keyword arguments of its library function, e.g.
     ``{"features": {"scenario": "moving-obstacles"}, "discover": {"test": "parcorr"}}``.
     A failing log is reported in the summary; it does not stop the others.
@@ -234,7 +248,9 @@ def run(
     if workers is not None and workers < 1:
         raise BatchError("workers must be >= 1")
     options = normalise_options(stage_options)
-    chosen = resolve_stages(stages, fmt, options)
+    chosen = resolve_stages(stages, fmt, options, also=("discover",) if discover_pooled else ())
+    if discover_pooled and not (pool and any(s.name == "features" for s in chosen)):
+        raise BatchError("discover_pooled needs the features stage and pooling")
     paths = _inputs(inputs)
     out = Path(out_dir).expanduser().resolve()
     out.mkdir(parents=True, exist_ok=True)
@@ -246,6 +262,7 @@ def run(
         tasks.append(LogTask(name, str(path), str(final), fmt, chosen, options, resume))
     results: dict[str, LogResult] = {}
     pooled: str | None = None
+    pooled_graph: str | None = None
     n_workers: int | None = None
     try:
         with open_client(
@@ -254,6 +271,8 @@ def run(
             _execute(client, tasks, retries, results)
             if pool and any(s.name == "features" for s in chosen):
                 pooled = _pool(client, out, list(results.values()))
+            if discover_pooled and pooled:
+                pooled_graph = _discover_pooled(client, out, options.get("discover", {}))
     finally:
         logs = [
             results.get(t.name) or LogResult(t.name, t.source, "cancelled", attempts=0)
@@ -268,6 +287,7 @@ def run(
             workers=n_workers,
             scheduler=scheduler,
             pooled=pooled,
+            pooled_graph=pooled_graph,
             params={"options": options, "retries": retries, "resume": resume},
         )
         write_summary(out, summary)

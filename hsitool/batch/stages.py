@@ -269,11 +269,16 @@ def normalise_options(options: Mapping[str, Mapping[str, Any]] | None) -> dict[s
 
 
 def resolve_stages(
-    stages: Sequence[str | Stage], fmt: str, options: Mapping[str, Mapping[str, Any]]
+    stages: Sequence[str | Stage],
+    fmt: str,
+    options: Mapping[str, Mapping[str, Any]],
+    also: Sequence[str] = (),
 ) -> tuple[Stage, ...]:
     """Check stage names, order, requirements and option names; return the stages to run.
 
-    Built-in stages given by name run in the canonical order ingest -> ... -> viz.
+    Built-in stages given by name run in the canonical order ingest -> ... -> viz. ``also``
+    names built-in stages whose options are used besides the per-log stages (the pooled
+    discovery), checked the same way.
     """
     if fmt not in FORMATS:
         raise BatchError(f"unknown format '{fmt}'; choose one of {', '.join(FORMATS)}")
@@ -292,7 +297,9 @@ def resolve_stages(
     names = [s.name for s in chosen]
     if len(set(names)) != len(names):
         raise BatchError(f"stage listed twice in {names}")
-    unknown = sorted(set(options) - set(names))
+    for name in also:
+        _check_options(STAGES[name], options.get(name, {}))
+    unknown = sorted(set(options) - set(names) - set(also))
     if unknown:
         raise BatchError(f"options given for stage(s) {unknown} that are not run")
     if fmt == "mcap" and options.get("ingest"):

@@ -51,6 +51,7 @@ class BatchSummary:
     workers: int | None
     scheduler: str | None
     pooled: str | None = None
+    pooled_graph: str | None = None
     params: dict[str, Any] = field(default_factory=dict)
 
     def count(self, status: str) -> int:
@@ -85,6 +86,8 @@ def _markdown(summary: BatchSummary) -> str:
     ]
     if summary.pooled:
         lines.append(f"- pooled features of all finished logs: `{summary.pooled}`")
+    if summary.pooled_graph:
+        lines.append(f"- causal graph of the pooled logs: `{summary.pooled_graph}/graph.md`")
     lines += [
         "",
         "| log | status | rows | time [s] | artefacts | error |",

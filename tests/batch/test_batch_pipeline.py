@@ -20,18 +20,23 @@ pytest.importorskip("hsitool.causal").run_discover  # noqa: B018
 def sim_logs(tmp_path: Path) -> list[Path]:
     src = tmp_path / "sim"
     src.mkdir()
-    return [write_sim_log(src / f"walk_{seed}.mcap", seed=seed) for seed in (0, 1)]
+    return [write_sim_log(src / f"walk_{seed}.mcap", seed=seed, duration=40.0) for seed in (0, 1)]
 
 
 def test_whole_pipeline_per_log_then_pooled_discovery(
     sim_logs: list[Path], tmp_path: Path, scheduler: str
 ) -> None:
     pytest.importorskip("hsitool.viz").write_recording  # noqa: B018
-    from hsitool.causal import run_discover
-
     out = tmp_path / "out"
-    options = {"discover": {"test": "parcorr"}, "predict": {"max_train": 200}}
-    summary = run(sim_logs, out, fmt="mcap", scheduler=scheduler, stage_options=options)
+    options = {"discover": {"test": "parcorr"}, "predict": {"max_train": 100}}
+    summary = run(
+        sim_logs,
+        out,
+        fmt="mcap",
+        scheduler=scheduler,
+        stage_options=options,
+        discover_pooled=True,
+    )
     assert summary.ok, [r.error for r in summary.logs]
     for result in summary.logs:
         folder = out / result.name
@@ -49,12 +54,25 @@ def test_whole_pipeline_per_log_then_pooled_discovery(
     assert pooled.num_rows == sum(t.num_rows for t in per_log)
     ids = set(pooled["agent_id"].to_pylist())
     assert len(ids) == 6 and all(i.split("/")[0] in ("walk_0", "walk_1") for i in ids)
-    run_discover(out / "_pooled", tmp_path / "graph", test="parcorr")
-    doc = json.loads((tmp_path / "graph" / "graph.json").read_text())
+    graph_dir = out / "_pooled_discover"
+    assert summary.pooled_graph == str(graph_dir)
+    doc = json.loads((graph_dir / "graph.json").read_text())
     assert doc["variables"] == ["theta_g", "d_g", "v"]  # the scenario of the pooled manifest
-    assert "6 series" in (tmp_path / "graph" / "graph.md").read_text()
+    assert doc["test"] == "parcorr"
+    assert "6 series" in (graph_dir / "graph.md").read_text()
+    assert "_pooled_discover/graph.md" in (out / "summary.md").read_text()
 
-    stamp = (out / "_pooled" / "manifest.json").stat().st_mtime_ns
-    again = run(sim_logs, out, fmt="mcap", scheduler=scheduler, stage_options=options)
+    stamps = [(out / d / "manifest.json").stat().st_mtime_ns for d in ("_pooled", graph_dir)]
+    again = run(
+        sim_logs,
+        out,
+        fmt="mcap",
+        scheduler=scheduler,
+        stage_options=options,
+        discover_pooled=True,
+    )
     assert [r.status for r in again.logs] == ["skipped", "skipped"]
-    assert (out / "_pooled" / "manifest.json").stat().st_mtime_ns == stamp  # pool reused
+    # pooled features and pooled graph reused
+    assert [
+        (out / d / "manifest.json").stat().st_mtime_ns for d in ("_pooled", graph_dir)
+    ] == stamps

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 from batch_support import STATS
 
@@ -65,3 +67,24 @@ def test_unknown_features_option_is_rejected_through_its_params() -> None:
     assert [s.name for s in resolve_stages(["features"], "mcap", ok)] == ["features"]
     with pytest.raises(BatchError, match=r"unknown option\(s\) \['scenaro'\]"):
         resolve_stages(["features"], "mcap", {"features": {"scenaro": "human-goal"}})
+
+
+def test_pooled_discovery_needs_features_and_checks_its_options(tmp_path: Path) -> None:
+    from batch_support import write_log
+
+    from hsitool.batch import run
+
+    log = write_log(tmp_path / "a.mcap")
+    with pytest.raises(BatchError, match="needs the features stage"):
+        run([log], tmp_path / "o", fmt="mcap", stages=["ingest"], discover_pooled=True)
+    pytest.importorskip("hsitool.causal")
+    with pytest.raises(BatchError, match="unknown option"):
+        run(
+            [log],
+            tmp_path / "o",
+            fmt="mcap",
+            stages=["features"],
+            discover_pooled=True,
+            stage_options={"discover": {"tset": "parcorr"}},
+        )
+    assert not (tmp_path / "o").exists()
