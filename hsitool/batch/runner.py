@@ -96,7 +96,7 @@ def _local_client(n: int, retries: int) -> Iterator[tuple[Client, int]]:
             threads_per_worker=1,
             processes=True,
             dashboard_address=":0",  # a free port: never clashes with another cluster
-            silence_logs=logging.ERROR,
+            silence_logs=logging.CRITICAL,  # shutdown races log harmless errors
         )
         try:
             client = dist.Client(cluster)

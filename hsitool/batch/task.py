@@ -128,6 +128,9 @@ def _error_text(err: BaseException) -> str:
 
 def process_log(task: LogTask) -> dict[str, Any]:
     """Run ``task``'s stages on its log; return its summary (status ok, skipped or failed)."""
+    from hsitool.progress import set_quiet
+
+    set_quiet(True)  # workers share the user's terminal: the client draws the only bar
     start = time.perf_counter()
     final = Path(task.final_dir)
     params = task.params
