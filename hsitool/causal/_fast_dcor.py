@@ -58,51 +58,56 @@ def _row_sums_sorted(vs: FloatArray) -> FloatArray:
     return out
 
 
-def _void(a: FloatArray) -> NDArray[np.void]:
-    """View a C-contiguous ``(b, n, 4)`` float array as ``(b, n)`` 32-byte records."""
-    return np.ascontiguousarray(a).view(np.dtype((np.void, 32)))[:, :, 0]
-
-
 def _cross_term(xs: FloatArray, ys: FloatArray) -> FloatArray:
-    """``sum_{i,j} |x_i - x_j| |y_i - y_j|`` per row, for rows with ``xs`` sorted ascending."""
+    """``sum_{i,j} |x_i - x_j| |y_i - y_j|`` per row, for rows with ``xs`` sorted ascending.
+
+    In x order, ``sum_{j<i} (x_i - x_j) |y_i - y_j| = 2 P(below_i) - P(prefix_i)`` where ``P``
+    is linear in the sums of ``1, x_j, y_j, x_j y_j`` over ``j < i`` (``prefix``) or over
+    ``j < i`` with ``y_j < y_i`` (``below``, dominance sums). Only the total over ``i`` is
+    needed, so each merge-sort level adds its share directly, in its own order.
+    """
     b, n = xs.shape
-    # positions (in x order) sorted by y; ties in y contribute zero whichever way they are broken
-    by_y = np.argsort(ys, axis=1, kind="stable")
-    weights = np.stack([np.ones_like(xs), xs, ys, xs * ys], axis=2)  # (b, n, 4), x order
-    w_by_y = _void(np.take_along_axis(weights, by_y[:, :, None], axis=1))
+    by_y = np.argsort(ys, axis=1, kind="stable")  # x positions in y order (ties contribute 0)
+    x_by_y = np.take_along_axis(xs, by_y, axis=1)
+    y_by_y = np.take_along_axis(ys, by_y, axis=1)
     key_dtype = np.uint16 if n <= 1 << 16 else np.int64
-    below = np.zeros((b, n, 4))  # per position: sums over j < i (x order) with y_j < y_i
-    scratch = np.empty((b, n, 4))
-    slots = np.arange(n)
-    scratch_v = scratch.view(np.dtype((np.void, 32)))[:, :, 0]
+    total_below = np.zeros(b)
+    csum = np.zeros((b, n + 1))
     level = 0
     while (1 << level) < n:
-        # stable sort of the y-ordered positions by block: order = (block, y rank)
+        size = 1 << (level + 1)
+        # stable sort of the y-ordered positions by block: order = (block, y)
         perm = np.argsort((by_y >> (level + 1)).astype(key_dtype), axis=1, kind="stable")
         order = np.take_along_axis(by_y, perm, axis=1)
         right = ((order >> level) & 1).astype(bool)
-        w = np.take_along_axis(w_by_y, perm, axis=1).view(np.float64).reshape(b, n, 4)
-        w = w * (~right)[:, :, None]
-        csum = np.zeros((b, n + 1, 4))
-        np.cumsum(w, axis=1, out=csum[:, 1:])
-        # each block holds the same slots in every row: slot q belongs to the block starting
-        # at slot (q >> (level + 1)) << (level + 1)
-        start = (slots >> (level + 1)) << (level + 1)
-        contrib = csum[:, :-1] - csum[:, start]
-        contrib *= right[:, :, None]
-        np.put_along_axis(scratch_v, order, _void(contrib), axis=1)
-        below += scratch
+        left = ~right
+        xv = np.take_along_axis(x_by_y, perm, axis=1)
+        yv = np.take_along_axis(y_by_y, perm, axis=1)
+        xyv = xv * yv
+        n_blocks = -(-n // size)
+
+        def excl(w: FloatArray, *, _size: int = size, _nb: int = n_blocks) -> FloatArray:
+            # sums of left-half w over earlier slots of the same block (blocks are contiguous
+            # and hold the same slots in every row)
+            np.cumsum(w, axis=1, out=csum[:, 1:])
+            starts = np.repeat(csum[:, : _nb * _size : _size], _size, axis=1)[:, :n]
+            out: FloatArray = csum[:, :-1] - starts
+            return out
+
+        c0 = excl(left.astype(np.float64))
+        c1 = excl(xv * left)
+        c2 = excl(yv * left)
+        c3 = excl(xyv * left)
+        part = xyv * c0 - xv * c2 - yv * c1 + c3
+        total_below += (part * right).sum(axis=1)
         level += 1
-    prefix = np.zeros((b, n, 4))
-    np.cumsum(weights[:, :-1], axis=1, out=prefix[:, 1:])
-    above = prefix - below  # j < i with y_j >= y_i
     xy = xs * ys
-
-    def part(s: FloatArray) -> FloatArray:
-        return xy * s[:, :, 0] - xs * s[:, :, 2] - ys * s[:, :, 1] + s[:, :, 3]
-
-    per_i = part(below) - part(above)
-    total: FloatArray = 2.0 * per_i.sum(axis=1)
+    p0 = np.arange(n, dtype=np.float64)[None, :]
+    p1 = np.cumsum(xs, axis=1) - xs
+    p2 = np.cumsum(ys, axis=1) - ys
+    p3 = np.cumsum(xy, axis=1) - xy
+    prefix_part = (xy * p0 - xs * p2 - ys * p1 + p3).sum(axis=1)
+    total: FloatArray = 2.0 * (2.0 * total_below - prefix_part)
     return total
 
 

@@ -163,10 +163,10 @@ class FastGPDC(CondIndTest):  # type: ignore[misc]
             null = cached.copy()
         else:
             draws = self.random_state.random((n_samples, 2, int(df)))
-            u = np.empty_like(draws)
-            for k in range(n_samples):
-                u[k] = trafo2uniform(draws[k])
-            null = np.sort(distance_correlation_rows(u[:, 0], u[:, 1]))
+            # tigramite maps each draw to uniform marginals (its ranks); distance correlation
+            # is invariant to affine maps, so integer ranks give the same statistic
+            ranks = np.argsort(np.argsort(draws, axis=2), axis=2).astype(np.float64)
+            null = np.sort(distance_correlation_rows(ranks[:, 0], ranks[:, 1]))
             _NULL_CACHE[key] = null.copy()
             while len(_NULL_CACHE) > _NULL_CACHE_MAX:
                 _NULL_CACHE.popitem(last=False)
