@@ -54,7 +54,7 @@ OBSTACLE_COLOUR = (120, 120, 120, 255)
 VO_INSIDE_COLOUR = (230, 30, 30, 255)
 VO_OUTSIDE_COLOUR = (40, 200, 80, 255)
 
-KIND_RADIUS = {"human": 0.25, "robot": 0.4, "object": 0.2}
+KIND_RADIUS = {"human": 0.3, "robot": 0.45, "object": 0.2}
 
 VARIABLE_COLOURS = {
     "theta_g": (31, 119, 180),

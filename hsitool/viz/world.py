@@ -259,10 +259,10 @@ class WorldLogger:
             if not strips:
                 continue
             style = self.styles.get(aid)
-            colour = (*(style.colour if style else (150, 150, 150)), 90)
+            colour = (*(style.colour if style else (150, 150, 150)), 45)
             self.rec.log(
                 entity("world", "tracks", aid),
-                rr.LineStrips2D(strips, colors=[colour], radii=[0.03], draw_order=20.0),
+                rr.LineStrips2D(strips, colors=[colour], radii=[0.02], draw_order=20.0),
                 static=True,
                 strict=True,
             )
