@@ -186,7 +186,7 @@ def compute_features(
     goal_set, goal_source = _resolve_goals(log_path, p, max_gap)
 
     agents_table = AgentTable(p.agents)
-    resampler = Resampler(dt, max_gap, p.max_segment)
+    resampler = Resampler(dt, max_gap, p.max_segment, obstacles=p.scenario == "moving-obstacles")
     total_rows = int(meta.get("rows_written", "0") or 0)
 
     def cross(final: np.ndarray, eligible: np.ndarray) -> None:

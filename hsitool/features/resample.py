@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["SAMPLE_DTYPE", "Resampler"]
+__all__ = ["BASE_DTYPE", "SAMPLE_DTYPE", "Resampler", "blank_sample"]
 
 #: One resampled agent state, with the cross-agent (obstacle / VO) fields filled in later.
 SAMPLE_DTYPE = np.dtype(
@@ -41,7 +41,31 @@ SAMPLE_DTYPE = np.dtype(
     ]
 )
 
+#: The same without the obstacle fields (human-goal scenario).
+BASE_DTYPE = np.dtype(
+    [(n, SAMPLE_DTYPE.fields[n][0]) for n in ("code", "k", "seg", "x", "y", "vx", "vy")]
+)
+
 _TOL = 1e-9
+
+
+def blank_sample(dtype: np.dtype) -> np.ndarray:
+    """A 0-d record with the "nothing known yet" values: no obstacle, NaN geometry, 0 terms."""
+    rec = np.zeros((), dtype)
+    for name in dtype.names or ():
+        if name == "ob":
+            rec[name] = -1
+        elif dtype[name] == np.float64 and name not in (
+            "x",
+            "y",
+            "vx",
+            "vy",
+            "d_op",
+            "d_bp",
+            "risk_sum",
+        ):
+            rec[name] = np.nan
+    return rec
 
 
 def _group_starts(code: np.ndarray) -> np.ndarray:
@@ -66,8 +90,18 @@ def _cumsum_in_groups(values: np.ndarray, starts: np.ndarray) -> np.ndarray:
 class Resampler:
     """Turn time-ordered raw agent states into regular-grid samples, chunk by chunk."""
 
-    def __init__(self, dt: float, max_gap: float, max_segment: int, n_agents: int = 0) -> None:
+    def __init__(
+        self,
+        dt: float,
+        max_gap: float,
+        max_segment: int,
+        n_agents: int = 0,
+        *,
+        obstacles: bool = True,
+    ) -> None:
         self.dt = float(dt)
+        self.dtype = SAMPLE_DTYPE if obstacles else BASE_DTYPE
+        self._blank = blank_sample(self.dtype)
         self.origin: float | None = None  # grid origin: the first time stamp pushed
         self.max_gap = float(max_gap)
         self.max_segment = int(max_segment)
@@ -118,7 +152,7 @@ class Resampler:
         Samples come sorted by (code, k); only the cross-agent fields are left unset.
         """
         if len(code) == 0:
-            return np.empty(0, SAMPLE_DTYPE)
+            return np.empty(0, self.dtype)
         if self.origin is None:
             self.origin = float(t[0])
         t = t - self.origin
@@ -130,7 +164,8 @@ class Resampler:
         all_t = np.r_[self.last_t[carried], t]
         vals = np.vstack([self.last[carried], np.column_stack([x, y, vx, vy])])
         is_carry = np.r_[np.ones(len(carried), bool), np.zeros(len(code), bool)]
-        order = np.lexsort((~is_carry, all_t, all_code))
+        # stable sort by agent: carried observation first, then the chunk's rows in time order
+        order = np.argsort(all_code, kind="stable")
         all_code, all_t, vals, is_carry = (
             all_code[order],
             all_t[order],
@@ -164,20 +199,22 @@ class Resampler:
         kh = np.floor(kf2 + _TOL).astype(np.int64)
         count = np.clip(kh - kl + 1, 0, None)
         total = int(count.sum())
-        out = np.zeros(total, SAMPLE_DTYPE)
+        out = np.empty(total, self.dtype)
+        out[...] = self._blank
         rep = np.repeat(np.arange(len(iv)), count)
         offs = np.cumsum(count) - count
         k = kl[rep] + (np.arange(total) - offs[rep])
         span = (t2 - t1)[rep]
         frac = np.clip((k * self.dt - t1[rep]) / np.where(span > 0, span, 1.0), 0.0, 1.0)
-        a, b = vals[iv - 1][rep], vals[iv][rep]
+        end = iv[rep]
+        a, b = vals[end - 1], vals[end]
         pos = a[:, :2] + frac[:, None] * (b[:, :2] - a[:, :2])
         slope = (b[:, :2] - a[:, :2]) / np.where(span > 0, span, np.inf)[:, None]
         src = a[:, 2:] + frac[:, None] * (b[:, 2:] - a[:, 2:])
-        scode = all_code[iv][rep]
+        scode = all_code[end]
         use_src = self.use_source[scode] & np.isfinite(src).all(axis=1)
         vel = np.where(use_src[:, None], src, slope)
-        sgap = gapseg[iv][rep]
+        sgap = gapseg[end]
 
         # segment numbers: a new one at each gap-segment and every max_segment samples
         sfirst = _group_starts(scode)
@@ -196,11 +233,6 @@ class Resampler:
         out["code"], out["k"], out["seg"] = scode, k, seg
         out["x"], out["y"] = pos[:, 0], pos[:, 1]
         out["vx"], out["vy"] = vel[:, 0], vel[:, 1]
-        out["ob"] = -1
-        for name in SAMPLE_DTYPE.names or ():
-            if SAMPLE_DTYPE[name] == np.float64 and name not in ("x", "y", "vx", "vy"):
-                out[name] = np.nan
-        out["d_op"], out["d_bp"], out["risk_sum"] = 0.0, 0.0, 0.0
 
         # carry: last observation of each agent, and its last sample's counters
         last_obs = np.r_[np.flatnonzero(first)[1:] - 1, n_obs - 1]

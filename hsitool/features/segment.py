@@ -99,7 +99,7 @@ class SegmentWriter:
         dt: float,
         agents: AgentTable,
         resampler: Resampler,
-        file_rows: int = 1 << 20,
+        file_rows: int = 1 << 18,
     ) -> None:
         self.folder = root / FEATURES_SUBDIR / f"dataset={agent_key(dataset)}"
         self.folder.mkdir(parents=True, exist_ok=True)

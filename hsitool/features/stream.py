@@ -21,7 +21,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
-from hsitool.features.resample import SAMPLE_DTYPE, Resampler
+from hsitool.features.resample import Resampler
 from hsitool.features.segment import SegmentWriter
 
 __all__ = ["AgentTable", "FeatureStream"]
@@ -104,7 +104,7 @@ class FeatureStream:
         self.block = float(block_seconds)
         self.cross = cross
         self.seen = np.zeros(0, bool)
-        self.pool = np.empty(0, SAMPLE_DTYPE)
+        self.pool = np.empty(0, resampler.dtype)
         self.waiting: list[np.ndarray] = []
         self.raw: list[dict[str, np.ndarray]] = []
         self.block_id: int | None = None
@@ -142,7 +142,7 @@ class FeatureStream:
             self._process_block()
         self.resampler.finish()
         self._finalise(self.pool)
-        self.pool = np.empty(0, SAMPLE_DTYPE)
+        self.pool = np.empty(0, self.resampler.dtype)
         self._flush(math.inf, everything=True)
 
     # -- per block -------------------------------------------------------------------------
