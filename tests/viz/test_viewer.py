@@ -130,3 +130,39 @@ def test_connect_streams_to_a_running_viewer(
     finally:
         proc.terminate()
         proc.wait(timeout=30)
+
+
+@pytest.mark.slow
+def test_serve_hosts_the_recording_for_viewers(bundle: Bundle, rerun_env: dict[str, str]) -> None:
+    """serve_recording (the --serve path) hosts a gRPC server a viewer can open."""
+    import subprocess
+    import time
+
+    from rerun.experimental import ViewerClient
+
+    from hsitool.viz import load_inputs, serve_recording
+    from hsitool.viz.screenshot import _free_port, rerun_executable, viewer_env
+
+    rec, uri = serve_recording(load_inputs(bundle.log, features=bundle.features), port=_free_port())
+    port = _free_port()
+    proc = subprocess.Popen(
+        [rerun_executable(), "--headless", "--port", str(port), "--renderer", "vulkan", uri],
+        env=viewer_env(rerun_env),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        lines: dict[str, tuple[int, int]] = {}
+        while time.monotonic() < deadline and "time" not in lines:
+            try:
+                state = ViewerClient.connect(f"rerun+http://127.0.0.1:{port}/proxy").get_state()
+                lines = {t.name: (t.start, t.end) for r in state.recordings for t in r.timelines}
+            except ConnectionError:
+                pass
+            time.sleep(0.3)
+        assert lines.get("time") == (0, 19_900_000_000)
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
+        rec.disconnect()
