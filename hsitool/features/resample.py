@@ -42,9 +42,7 @@ SAMPLE_DTYPE = np.dtype(
 )
 
 #: The same without the obstacle fields (human-goal scenario).
-BASE_DTYPE = np.dtype(
-    [(n, SAMPLE_DTYPE.fields[n][0]) for n in ("code", "k", "seg", "x", "y", "vx", "vy")]
-)
+BASE_DTYPE = np.dtype([(n, SAMPLE_DTYPE[n]) for n in ("code", "k", "seg", "x", "y", "vx", "vy")])
 
 _TOL = 1e-9
 
