@@ -208,6 +208,8 @@ def record(rec: Any, inputs: RecordingInputs, *, batch_rows: int = 65_536) -> Re
     for batch in read_tracks(inputs.log, start=inputs.start, end=inputs.end, batch_rows=batch_rows):
         world.add_batch(batch)
     world.finish()
+    if world.rows == 0:
+        log.warning("%s: no track rows in the selected agents and time span", inputs.log)
     feature_rows: dict[str, int] = {}
     if inputs.features is not None and inputs.features.num_rows:
         if axis.epoch is None:
