@@ -11,15 +11,17 @@ next one is built. On a 1 M-row ATC file this is several times faster than ``Wri
 
 from __future__ import annotations
 
+import itertools
 import struct
 import zlib
 from collections import defaultdict
+from collections.abc import Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
 from typing import IO, Any
 
 import numpy as np
 
-__all__ = ["McapChunkWriter"]
+__all__ = ["McapChunkWriter", "chunks_in_time_order", "iter_chunk_messages"]
 
 _MAGIC = bytes([137, 77, 67, 65, 80, 48, 13, 10])
 _MSG_HEADER = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log, publish
@@ -285,3 +287,74 @@ class McapChunkWriter:
         """Stop the compression thread without writing anything more."""
         self._pending = None
         self._pool.shutdown(wait=True, cancel_futures=True)
+
+
+def iter_chunk_messages(
+    stream: IO[bytes],
+    chunk_indexes: list[Any],
+    channel_ids: set[int],
+    start: int | None = None,
+    end: int | None = None,
+) -> Iterator[tuple[int, int, bytes]]:
+    """Yield ``(log_time, channel_id, data)`` of the given channels, chunk by chunk.
+
+    A lean reader for files whose chunks do not overlap in time (what :class:`McapChunkWriter`
+    writes): chunks are visited in time order and decompressed one at a time, message records
+    are sliced out with ``struct.unpack_from``; ``start`` inclusive, ``end`` exclusive [ns].
+    Messages of one chunk are yielded in log-time order.
+    """
+    unpack = struct.unpack_from
+    for ci in sorted(chunk_indexes, key=lambda c: (c.message_start_time, c.chunk_start_offset)):
+        if end is not None and ci.message_start_time >= end:
+            break
+        if start is not None and ci.message_end_time < start:
+            continue
+        stream.seek(ci.chunk_start_offset)
+        rec = stream.read(ci.chunk_length)
+        if len(rec) < ci.chunk_length or rec[0] != _OP_CHUNK:
+            raise ValueError(f"no chunk record at offset {ci.chunk_start_offset}")
+        usize = unpack("<Q", rec, 9 + 16)[0]
+        off = 9 + 28
+        clen = unpack("<I", rec, off)[0]
+        comp = rec[off + 4 : off + 4 + clen].decode()
+        off += 4 + clen
+        dlen = unpack("<Q", rec, off)[0]
+        data = rec[off + 8 : off + 8 + dlen]
+        if comp == "zstd":
+            import zstandard
+
+            data = zstandard.ZstdDecompressor().decompress(data, max_output_size=usize)
+        elif comp == "lz4":
+            import lz4.frame
+
+            data = lz4.frame.decompress(data)
+        elif comp:
+            raise ValueError(f"unsupported chunk compression {comp!r}")
+        view = memoryview(data)
+        out: list[tuple[int, int, bytes]] = []
+        pos, n = 0, len(data)
+        ordered = True
+        last = -1
+        while pos < n:
+            op, length = unpack("<BQ", data, pos)
+            if op == _OP_MESSAGE:
+                ch, _seq, stamp = unpack("<HIQ", data, pos + 9)
+                if (
+                    ch in channel_ids
+                    and (start is None or stamp >= start)
+                    and (end is None or stamp < end)
+                ):
+                    out.append((stamp, ch, bytes(view[pos + 9 + _MSG_FIXED : pos + 9 + length])))
+                    if stamp < last:
+                        ordered = False
+                    last = stamp
+            pos += 9 + length
+        if not ordered:
+            out.sort(key=lambda m: m[0])
+        yield from out
+
+
+def chunks_in_time_order(chunk_indexes: list[Any]) -> bool:
+    """True when chunks, sorted by start time, do not overlap (fast reading applies)."""
+    idx = sorted(chunk_indexes, key=lambda c: (c.message_start_time, c.chunk_start_offset))
+    return all(b.message_start_time >= a.message_end_time for a, b in itertools.pairwise(idx))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+import struct
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -124,18 +126,132 @@ def read_metadata(path: str | Path) -> dict[str, str]:
     raise InputError(path, "no 'hsitool' metadata record: not a common-schema log")
 
 
-def _decode_points(data: bytes) -> tuple[int, np.ndarray]:
-    """Decode one /tracks PointCloud payload into (stamp_ns, structured points)."""
+#: foxglove PackedElementField.NumericType -> numpy type
+_FIELD_TYPES = {1: "u1", 2: "i1", 3: "<u2", 4: "<i2", 5: "<u4", 6: "<i4", 7: "<f4", 8: "<f8"}
+_POINT_FIELDS: Any = POINT_DTYPE.fields
+_STANDARD = tuple(
+    (name, int(_POINT_FIELDS[name][1]), 5 if name == "agent" else 8)
+    for name in POINT_DTYPE.names or ()
+)
+
+
+@functools.lru_cache(maxsize=64)
+def _layout(stride: int, fields: tuple[tuple[str, int, int], ...]) -> np.dtype[Any] | None:
+    """numpy dtype of a PointCloud layout; None when it is the standard :data:`POINT_DTYPE`."""
+    if stride == POINT_DTYPE.itemsize and fields == _STANDARD:
+        return None
+    known = [(n, o, _FIELD_TYPES[t]) for n, o, t in fields if t in _FIELD_TYPES]
+    if not any(n == "x" for n, _o, _t in known) or not any(n == "agent" for n, _o, _t in known):
+        raise ValueError(f"PointCloud without x / agent fields: {fields}")
+    return np.dtype(
+        {
+            "names": [n for n, _o, _t in known],
+            "formats": [t for _n, _o, t in known],
+            "offsets": [o for _n, o, _t in known],
+            "itemsize": stride,
+        }
+    )
+
+
+@functools.cache
+def _standard_prefix() -> bytes:
+    from hsitool.ingest.writer import _pointcloud_template
+
+    return _pointcloud_template()[1]
+
+
+def _points_bytes(data: bytes) -> tuple[int, bytes]:
+    """(number of points, packed bytes in :data:`POINT_DTYPE`) of one /tracks payload."""
     from foxglove_schemas_protobuf.PointCloud_pb2 import PointCloud
 
+    prefix = _standard_prefix()
+    if data.startswith(prefix):  # TrackWriter's layout: template, timestamp, data (fields 1, 6)
+        pos = len(prefix)
+        if data[pos] == 0x0A and data[pos + 1] < 0x80:
+            pos += 2 + data[pos + 1]
+            if data[pos] == 0x32:
+                length, shift, pos = 0, 0, pos + 1
+                while True:
+                    byte = data[pos]
+                    length |= (byte & 0x7F) << shift
+                    pos += 1
+                    if byte < 0x80:
+                        break
+                    shift += 7
+                if pos + length == len(data) and length % POINT_DTYPE.itemsize == 0:
+                    return length // POINT_DTYPE.itemsize, data[pos:]
     m = PointCloud.FromString(data)
-    if m.point_stride != POINT_DTYPE.itemsize:
-        names = [f.name for f in m.fields]
-        offsets = [f.offset for f in m.fields]
-        raise ValueError(f"unexpected point layout {list(zip(names, offsets, strict=True))}")
-    return m.timestamp.seconds * 1_000_000_000 + m.timestamp.nanos, np.frombuffer(
-        m.data, dtype=POINT_DTYPE
-    )
+    stride = m.point_stride
+    if stride <= 0:
+        raise ValueError("point_stride is 0")
+    layout = _layout(stride, tuple((f.name, f.offset, f.type) for f in m.fields))
+    n = len(m.data) // stride
+    if layout is None:
+        return n, m.data
+    src = np.frombuffer(m.data, dtype=layout, count=n)
+    out = np.zeros(n, dtype=POINT_DTYPE)
+    for name in POINT_DTYPE.names or ():
+        if name in (layout.names or ()):
+            out[name] = src[name]
+        elif name != "agent":
+            out[name] = 0.0 if name == "z" else np.nan
+    return n, out.tobytes()
+
+
+def _iter_payloads(
+    path: str | Path, topics: Sequence[str], start: float | None, end: float | None
+) -> Iterator[tuple[int, bytes]]:
+    """(log_time ns, data) of the topics' messages in time order; fast path for our layout."""
+    from mcap.exceptions import McapError
+
+    from hsitool.ingest.mcapfile import chunks_in_time_order, iter_chunk_messages
+
+    lo = seconds_to_ns(start) if start is not None else None
+    hi = seconds_to_ns(end) if end is not None else None
+    fh, reader = _open_reader(path)
+    try:
+        try:
+            summary = reader.get_summary()
+        except (McapError, ValueError, EOFError) as err:
+            raise InputError(path, f"corrupt MCAP summary ({err})") from err
+        if (
+            summary is not None
+            and summary.chunk_indexes
+            and chunks_in_time_order(summary.chunk_indexes)
+        ):
+            ids = {c.id for c in summary.channels.values() if c.topic in set(topics)}
+            try:
+                for stamp, _ch, data in iter_chunk_messages(fh, summary.chunk_indexes, ids, lo, hi):
+                    yield stamp, data
+            except (ValueError, struct.error, OSError) as err:
+                raise InputError(path, f"corrupt MCAP chunk ({err})") from err
+            return
+    finally:
+        fh.close()
+    kw: dict[str, Any] = {"log_time_order": True}
+    if lo is not None:
+        kw["starting_at"] = lo
+    if hi is not None:
+        kw["ending_before"] = hi
+    for _ch, msg in _iter_raw(path, topics, **kw):
+        yield msg.log_time, msg.data
+
+
+def _seconds(stamp: int) -> float:
+    # microsecond stamps (the writer's rounding) convert exactly: µs / 1e6 is the double
+    # nearest the decimal time, as the source's text parsed
+    return (stamp // 1000) / 1e6 if stamp % 1000 == 0 else stamp / 1e9
+
+
+def _decoded(
+    path: str | Path, topics: Sequence[str] | None, start: float | None, end: float | None
+) -> Iterator[tuple[float, int, bytes]]:
+    for stamp, data in _iter_payloads(path, topics or [TRACKS_TOPIC], start, end):
+        try:
+            n, raw = _points_bytes(data)
+        except Exception as err:  # protobuf DecodeError and layout errors
+            raise InputError(path, f"bad /tracks message at log_time {stamp} ({err})") from err
+        yield _seconds(stamp), n, raw
 
 
 def iter_frames(
@@ -146,22 +262,8 @@ def iter_frames(
     end: float | None = None,
 ) -> Iterator[tuple[float, np.ndarray]]:
     """Yield ``(t, points)`` per time step; ``points`` has :data:`POINT_DTYPE`."""
-    kw: dict[str, Any] = {"log_time_order": True}
-    if start is not None:
-        kw["starting_at"] = seconds_to_ns(start)
-    if end is not None:
-        kw["ending_before"] = seconds_to_ns(end)
-    for _ch, msg in _iter_raw(path, topics or [TRACKS_TOPIC], **kw):
-        try:
-            _stamp, pts = _decode_points(msg.data)
-        except Exception as err:  # protobuf DecodeError and layout errors
-            raise InputError(
-                path, f"bad /tracks message at log_time {msg.log_time} ({err})"
-            ) from err
-        stamp = msg.log_time
-        # microsecond stamps (the writer's rounding) convert exactly: µs / 1e6 is the double
-        # nearest the decimal time, as the source's text parsed
-        yield (stamp // 1000) / 1e6 if stamp % 1000 == 0 else stamp / 1e9, pts
+    for t, n, raw in _decoded(path, topics, start, end):
+        yield t, np.frombuffer(raw, dtype=POINT_DTYPE, count=n)
 
 
 def read_tracks(
@@ -178,37 +280,40 @@ def read_tracks(
     one step). ``start`` (inclusive) and ``end`` (exclusive) are in seconds of the log's clock.
     """
     agents = read_agents(path)
-    ids = agents.column("agent_id")
-    kinds = agents.column("kind")
     order = np.argsort(agents.column("index").to_numpy())
-    ids = ids.take(pa.array(order)).combine_chunks()
-    kinds = kinds.take(pa.array(order)).combine_chunks()
-    buf: list[np.ndarray] = []
-    times: list[np.ndarray] = []
+    ids = agents.column("agent_id").take(pa.array(order)).combine_chunks()
+    kinds = agents.column("kind").take(pa.array(order)).combine_chunks()
+    raws: list[bytes] = []
+    times: list[float] = []
+    counts: list[int] = []
     size = 0
 
     def flush() -> pa.RecordBatch:
-        pts = np.concatenate(buf)
-        idx = pa.array(pts["agent"])
-        if len(pts) and int(pts["agent"].max()) >= len(ids):
+        pts = np.frombuffer(b"".join(raws), dtype=POINT_DTYPE, count=size)
+        agent = pts["agent"]
+        if int(agent.max()) >= len(ids):
             raise InputError(path, "a /tracks message names an agent missing from /agents")
-        cols = {
-            "t": pa.array(np.concatenate(times)),
-            "agent_id": ids.take(idx),
-            "kind": kinds.take(idx),
-        }
-        for name in ("x", "y", "z", "vx", "vy", "heading"):
-            cols[name] = pa.array(np.ascontiguousarray(pts[name]))
-        return pa.RecordBatch.from_pydict(cols, schema=TRACK_SCHEMA)
+        idx = pa.array(agent)
+        cols = [
+            pa.array(np.repeat(np.array(times), counts)),
+            ids.take(idx),
+            kinds.take(idx),
+            *(
+                pa.array(np.ascontiguousarray(pts[n]))
+                for n in ("x", "y", "z", "vx", "vy", "heading")
+            ),
+        ]
+        return pa.RecordBatch.from_arrays(cols, schema=TRACK_SCHEMA)
 
-    for t, pts in iter_frames(path, topics=topics, start=start, end=end):
-        if not len(pts):
+    for t, n, raw in _decoded(path, topics, start, end):
+        if not n:
             continue
-        buf.append(pts)
-        times.append(np.full(len(pts), t))
-        size += len(pts)
+        raws.append(raw)
+        times.append(t)
+        counts.append(n)
+        size += n
         if size >= batch_rows:
             yield flush()
-            buf, times, size = [], [], 0
+            raws, times, counts, size = [], [], [], 0
     if size:
         yield flush()

@@ -258,7 +258,8 @@ class TrackWriter:
         if last:
             self._write_frames(batch.slice(0, last))
 
-    def _agent_indices(self, batch: pa.RecordBatch) -> np.ndarray:
+    def _agent_indices(self, batch: pa.RecordBatch) -> tuple[np.ndarray, list[tuple[int, bytes]]]:
+        """Global agent index per row, and registry messages (log time, data) of new agents."""
         col = batch.column("agent_id")
         enc = col if pa.types.is_dictionary(col.type) else pc.dictionary_encode(col)
         kind_col = batch.column("kind")
@@ -269,6 +270,7 @@ class TrackWriter:
         order = np.arange(len(codes))[::-1]
         first_rows[codes[order]] = order  # first occurrence of each local code
         t_col = batch.column("t")
+        new: list[tuple[int, bytes]] = []
         for local, agent_id in enumerate(enc.dictionary.to_pylist()):
             if first_rows[local] < 0:
                 continue
@@ -284,10 +286,11 @@ class TrackWriter:
                 msg = self._agent_cls(
                     index=idx, id=agent_id, kind=kind, source_name=_source_name(agent_id)
                 )
-                self._w.add_message(self._ch[AGENTS_TOPIC], t0, msg.SerializeToString())
+                new.append((t0, msg.SerializeToString()))
             local_to_global[local] = idx
         out: np.ndarray = local_to_global[codes]
-        return out
+        new.sort(key=lambda m: m[0])
+        return out, new
 
     def _write_frames(self, batch: pa.RecordBatch) -> None:
         t = batch.column("t").to_numpy()
@@ -299,7 +302,7 @@ class TrackWriter:
         if self._t_start is None:
             self._t_start = float(t[0])
             self._write_static(seconds_to_ns(float(t[0])))
-        agent = self._agent_indices(batch)
+        agent, new_agents = self._agent_indices(batch)
         starts = np.flatnonzero(np.r_[True, t[1:] != t[:-1]])
         ns = np.round(t[starts] * 1e6).astype(np.int64) * 1000
         frame_of_row = np.repeat(np.arange(len(starts)), np.diff(np.r_[starts, len(t)]))
@@ -336,7 +339,13 @@ class TrackWriter:
             sec_cache.clear()
         join = b"".join
         vlen = _varint_cached
+        agents_chan = self._ch[AGENTS_TOPIC]
+        next_agent = 0
         for stamp, s0, s1 in zip(ns.tolist(), starts.tolist(), ends.tolist(), strict=True):
+            # register agents just before their first time step: the file stays in time order
+            while next_agent < len(new_agents) and new_agents[next_agent][0] <= stamp:
+                add(agents_chan, *new_agents[next_agent])
+                next_agent += 1
             sec, nsec = divmod(stamp, 1_000_000_000)
             ts = sec_cache.get(sec)
             if ts is None:
