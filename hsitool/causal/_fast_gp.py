@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 __all__ = [
     "GPHyper",
+    "HyperSpace",
     "fit_hyper",
     "log_marginal_likelihood",
     "mean_weights",
@@ -34,17 +35,38 @@ _JITTER = 1e-8
 
 @dataclass(frozen=True)
 class GPHyper:
-    """Fitted kernel hyper-parameters: ``amplitude * RBF(length_scale) + White(noise)``."""
+    """Kernel hyper-parameters: ``amplitude * RBF(length_scale) + White(noise)``.
 
-    length_scale: float
+    ``length_scale`` is one float (isotropic) or one per input dimension (ARD).
+    """
+
+    length_scale: float | tuple[float, ...]
     noise: float
     amplitude: float = 1.0
 
 
-def rbf(a: FloatArray, b: FloatArray, length_scale: float, amplitude: float = 1.0) -> FloatArray:
-    """RBF kernel matrix ``amplitude * exp(-|a_i - b_j|² / (2 l²))`` between rows of a and b."""
-    sa = a / length_scale
-    sb = b / length_scale
+@dataclass(frozen=True)
+class HyperSpace:
+    """Start values and bounds of the hyper-parameter search (scikit-learn defaults)."""
+
+    amplitude: float = 1.0
+    length_scale: float = 1.0
+    noise: float = 1.0
+    amplitude_bounds: tuple[float, float] = (1e-5, 1e5)
+    length_scale_bounds: tuple[float, float] = (1e-5, 1e5)
+    noise_bounds: tuple[float, float] = (1e-5, 1e5)
+
+
+def rbf(
+    a: FloatArray,
+    b: FloatArray,
+    length_scale: float | tuple[float, ...],
+    amplitude: float = 1.0,
+) -> FloatArray:
+    """RBF kernel matrix ``amplitude * exp(-|(a_i - b_j) / l|² / 2)`` between rows of a and b."""
+    ls = np.asarray(length_scale, dtype=np.float64)
+    sa = a / ls
+    sb = b / ls
     d2 = (sa**2).sum(1)[:, None] + (sb**2).sum(1)[None, :] - 2.0 * sa @ sb.T
     np.maximum(d2, 0.0, out=d2)
     out: FloatArray = np.exp(-0.5 * d2)
@@ -66,17 +88,18 @@ def _lml_and_grad(
 ) -> tuple[float, FloatArray]:
     """Log marginal likelihood and its gradient in log-parameters.
 
-    ``theta`` = [log amplitude,] log length_scale, log noise; ``d2`` squared distances.
+    ``theta`` = [log amplitude,] log length_scale(s) (one per slice of ``d2``), log noise;
+    ``d2`` has shape (p, n, n): squared distances (p = 1, isotropic) or per dimension (ARD).
     """
-    if fit_amplitude:
-        amp = float(np.exp(theta[0]))
-        ls, noise = float(np.exp(theta[1])), float(np.exp(theta[2]))
-    else:
-        amp = 1.0
-        ls, noise = float(np.exp(theta[0])), float(np.exp(theta[1]))
+    off = 1 if fit_amplitude else 0
+    p = d2.shape[0]
+    amp = float(np.exp(theta[0])) if fit_amplitude else 1.0
+    ls2 = np.exp(2.0 * theta[off : off + p])
+    noise = float(np.exp(theta[off + p]))
     n = y.shape[0]
-    k_rbf = np.exp(d2 * (-0.5 / ls**2))
-    if amp != 1.0:
+    scaled = d2[0] / ls2[0] if p == 1 else np.tensordot(1.0 / ls2, d2, axes=1)
+    k_rbf = np.exp(-0.5 * scaled)
+    if fit_amplitude:
         k_rbf *= amp
     k = k_rbf.copy()
     k.flat[:: n + 1] += noise
@@ -93,29 +116,44 @@ def _lml_and_grad(
     k_inv_low = np.tril(k_inv_low)
     # d lml / d theta = 0.5 * (alpha' dK alpha - tr(K^-1 dK)); dK symmetric, so
     # tr(K^-1 dK) = 2 * <tril(K^-1), dK> - <diag K^-1, diag dK>
-    kd = k_rbf * d2  # dK / dlog(ls) * ls^2 / ls^2 (diag is zero)
-    g_ls = 0.5 * (float(alpha @ (kd @ alpha)) - 2.0 * float(np.vdot(k_inv_low, kd))) / ls**2
+    grad = np.empty_like(theta)
     tr_inv = float(np.trace(k_inv_low))
-    g_noise = 0.5 * noise * (float(alpha @ alpha) - tr_inv)
     if fit_amplitude:
         tr_amp = 2.0 * float(np.vdot(k_inv_low, k_rbf)) - amp * tr_inv
-        g_amp = 0.5 * (float(alpha @ (k_rbf @ alpha)) - tr_amp)
-        return lml, np.array([g_amp, g_ls, g_noise])
-    return lml, np.array([g_ls, g_noise])
+        grad[0] = 0.5 * (float(alpha @ (k_rbf @ alpha)) - tr_amp)
+    for j in range(p):
+        kd = k_rbf * d2[j]  # dK / dlog(l_j) = kd / l_j² (zero diagonal)
+        grad[off + j] = (
+            0.5 * (float(alpha @ (kd @ alpha)) - 2.0 * float(np.vdot(k_inv_low, kd))) / ls2[j]
+        )
+    grad[off + p] = 0.5 * noise * (float(alpha @ alpha) - tr_inv)
+    return lml, grad
 
 
-def _sqdist(z: FloatArray) -> FloatArray:
+def _sqdist(z: FloatArray, ard: bool = False) -> FloatArray:
+    """Squared distances between rows: shape (1, n, n), or (d, n, n) per dimension if ard."""
+    if ard:
+        diff = z[:, None, :] - z[None, :, :]
+        out: FloatArray = np.ascontiguousarray(np.moveaxis(diff**2, 2, 0))
+        return out
     sq = (z**2).sum(1)
     d2: FloatArray = sq[:, None] + sq[None, :] - 2.0 * z @ z.T
     np.maximum(d2, 0.0, out=d2)
     np.fill_diagonal(d2, 0.0)
-    return d2
+    return d2[None]
+
+
+def _theta(hyper: GPHyper, fit_amplitude: bool) -> FloatArray:
+    ls = np.atleast_1d(np.asarray(hyper.length_scale, dtype=np.float64))
+    head = [hyper.amplitude] if fit_amplitude else []
+    out: FloatArray = np.log(np.concatenate([head, ls, [hyper.noise]]))
+    return out
 
 
 def log_marginal_likelihood(z: FloatArray, y: FloatArray, hyper: GPHyper) -> float:
     """Exact log marginal likelihood of ``y`` given inputs ``z`` (rows) under ``hyper``."""
-    theta = np.log([hyper.amplitude, hyper.length_scale, hyper.noise])
-    return _lml_and_grad(theta, _sqdist(z), y, True)[0]
+    ard = np.ndim(hyper.length_scale) > 0
+    return _lml_and_grad(_theta(hyper, True), _sqdist(z, ard), y, True)[0]
 
 
 def fit_hyper(
@@ -123,19 +161,29 @@ def fit_hyper(
     y: FloatArray,
     *,
     fit_amplitude: bool = False,
-    init: GPHyper | None = None,
+    ard: bool = False,
+    space: HyperSpace | None = None,
 ) -> GPHyper:
     """Maximise the exact log marginal likelihood over the hyper-parameters.
 
-    Same start (all 1.0 unless ``init``), bounds (1e-5, 1e5) and optimiser (L-BFGS-B on
-    log-parameters, no restarts) as scikit-learn's default GaussianProcessRegressor fit.
+    Same optimiser as scikit-learn's GaussianProcessRegressor fit (L-BFGS-B on
+    log-parameters from the start values, no restarts); start and bounds from ``space``
+    (scikit-learn's kernel defaults when None).
     """
-    start = init or GPHyper(1.0, 1.0, 1.0)
-    if fit_amplitude:
-        theta0 = np.log([start.amplitude, start.length_scale, start.noise])
-    else:
-        theta0 = np.log([start.length_scale, start.noise])
-    d2 = _sqdist(z)
+    sp = space or HyperSpace()
+    p = z.shape[1] if ard else 1
+    start = GPHyper(
+        length_scale=tuple([sp.length_scale] * p) if ard else sp.length_scale,
+        noise=sp.noise,
+        amplitude=sp.amplitude,
+    )
+    theta0 = _theta(start, fit_amplitude)
+    bounds = (
+        ([np.log(sp.amplitude_bounds)] if fit_amplitude else [])
+        + [np.log(sp.length_scale_bounds)] * p
+        + [np.log(sp.noise_bounds)]
+    )
+    d2 = _sqdist(z, ard)
 
     def objective(theta: FloatArray) -> tuple[float, FloatArray]:
         lml, grad = _lml_and_grad(theta, d2, y, fit_amplitude)
@@ -143,19 +191,15 @@ def fit_hyper(
             return 1e25, np.zeros_like(theta)
         return -lml, -grad
 
-    res = sopt.minimize(
-        objective,
-        theta0,
-        method="L-BFGS-B",
-        jac=True,
-        bounds=[_LOG_BOUNDS] * theta0.shape[0],
-    )
+    res = sopt.minimize(objective, theta0, method="L-BFGS-B", jac=True, bounds=bounds)
     theta = np.exp(res.x)
-    if fit_amplitude:
-        return GPHyper(
-            length_scale=float(theta[1]), noise=float(theta[2]), amplitude=float(theta[0])
-        )
-    return GPHyper(length_scale=float(theta[0]), noise=float(theta[1]))
+    off = 1 if fit_amplitude else 0
+    ls = tuple(float(v) for v in theta[off : off + p])
+    return GPHyper(
+        length_scale=ls if ard else ls[0],
+        noise=float(theta[off + p]),
+        amplitude=float(theta[0]) if fit_amplitude else 1.0,
+    )
 
 
 def mean_weights(

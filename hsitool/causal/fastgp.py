@@ -1,11 +1,13 @@
 """FastGPRegressor: scikit-learn-style GP regression for long training series.
 
-Model: ``ConstantKernel * RBF(isotropic) + WhiteKernel`` with ``normalize_y=True``, i.e. the
-same model as ``GaussianProcessRegressor(kernel=C() * RBF() + WhiteKernel(),
-normalize_y=True)``. Exact GPR costs O(n³) per likelihood evaluation and O(n²) memory
-(20 000 points: a 3.2 GB kernel matrix); this estimator
+Model: ``ConstantKernel * RBF(ARD, one length scale per input) + WhiteKernel`` with
+``normalize_y=True`` and the start values / bounds of hsitool's exact predictor
+(``C(1, (1e-3, 1e3)) * RBF(ones, (1e-2, 1e3)) + White(0.1, (1e-6, 10))``, see
+hsitool.causal.regress), i.e. the same model as that ``GaussianProcessRegressor``. Exact GPR
+costs O(n³) per likelihood evaluation and O(n²) memory (20 000 points: a 3.2 GB kernel
+matrix); this estimator
 
-1. fits the three hyper-parameters by maximum marginal likelihood (same start, bounds and
+1. fits the hyper-parameters by maximum marginal likelihood (same start, bounds and
    optimiser as scikit-learn) on a seeded random subsample of ``n_hyper`` training points, then
 2. conditions on all training points: exactly (Cholesky) when ``n <= exact_max``, otherwise by
    the subset-of-regressors / Nyström approximation with ``n_inducing`` seeded inducing points,
@@ -28,13 +30,30 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from sklearn.base import BaseEstimator, RegressorMixin
 
-from hsitool.causal._fast_gp import GPHyper, fit_hyper, mean_weights, rbf, subsample_index
+from hsitool.causal._fast_gp import (
+    GPHyper,
+    HyperSpace,
+    fit_hyper,
+    mean_weights,
+    rbf,
+    subsample_index,
+)
 
-__all__ = ["FastGPRegressor"]
+__all__ = ["PREDICT_SPACE", "FastGPRegressor"]
 
 log = logging.getLogger(__name__)
 
 FloatArray = NDArray[np.float64]
+
+#: start values and bounds of hsitool.causal.regress's exact GaussianProcessRegressor kernel
+PREDICT_SPACE = HyperSpace(
+    amplitude=1.0,
+    length_scale=1.0,
+    noise=0.1,
+    amplitude_bounds=(1e-3, 1e3),
+    length_scale_bounds=(1e-2, 1e3),
+    noise_bounds=(1e-6, 1e1),
+)
 
 
 class FastGPRegressor(RegressorMixin, BaseEstimator):  # type: ignore[misc]
@@ -46,6 +65,7 @@ class FastGPRegressor(RegressorMixin, BaseEstimator):  # type: ignore[misc]
     exact_max : up to this many training points the posterior mean is exact.
     n_inducing : inducing points of the Nyström (subset-of-regressors) mean beyond exact_max.
     seed : seed of both random subsets.
+    ard : one length scale per input dimension (True) or a single one.
 
     Attributes after ``fit``: ``hyper_`` (GPHyper: amplitude, length_scale, noise, in units of
     the normalised target), ``n_train_``, ``exact_`` (bool), ``basis_``, ``weights_``.
@@ -57,11 +77,13 @@ class FastGPRegressor(RegressorMixin, BaseEstimator):  # type: ignore[misc]
         exact_max: int = 2000,
         n_inducing: int = 800,
         seed: int = 0,
+        ard: bool = True,
     ) -> None:
         self.n_hyper = n_hyper
         self.exact_max = exact_max
         self.n_inducing = n_inducing
         self.seed = seed
+        self.ard = ard
 
     def fit(self, X: ArrayLike, y: ArrayLike) -> FastGPRegressor:
         """Fit on ``X`` (n, d) and ``y`` (n,); returns self."""
@@ -81,7 +103,9 @@ class FastGPRegressor(RegressorMixin, BaseEstimator):  # type: ignore[misc]
         self.y_std_ = std if std > 0.0 else 1.0
         yn = (target - self.y_mean_) / self.y_std_
         idx = subsample_index(n, int(self.n_hyper), int(self.seed))
-        self.hyper_: GPHyper = fit_hyper(x[idx], yn[idx], fit_amplitude=True)
+        self.hyper_: GPHyper = fit_hyper(
+            x[idx], yn[idx], fit_amplitude=True, ard=bool(self.ard), space=PREDICT_SPACE
+        )
         self.exact_ = n <= int(self.exact_max)
         if self.exact_:
             self.basis_ = x.copy()

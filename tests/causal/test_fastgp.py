@@ -22,16 +22,18 @@ def _nmae(y: np.ndarray, yhat: np.ndarray) -> float:
     return float(np.abs(y - yhat).mean() / y.mean())
 
 
+@pytest.mark.filterwarnings("ignore::sklearn.exceptions.ConvergenceWarning")
 def test_close_to_exact_sklearn_gpr_on_small_data() -> None:
     x, y = _data(400, seed=0)
     xt, _ = _data(200, seed=1)
-    exact = GaussianProcessRegressor(
-        kernel=ConstantKernel() * RBF() + WhiteKernel(), normalize_y=True
-    ).fit(x, y)
+    kernel = ConstantKernel(1.0, (1e-3, 1e3)) * RBF(np.ones(3), (1e-2, 1e3)) + WhiteKernel(
+        0.1, (1e-6, 1e1)
+    )  # hsitool.causal.regress's exact model
+    exact = GaussianProcessRegressor(kernel=kernel, normalize_y=True).fit(x, y)
     fast = FastGPRegressor().fit(x, y)
     assert fast.exact_
     k = exact.kernel_
-    assert fast.hyper_.length_scale == pytest.approx(k.k1.k2.length_scale, rel=0.02)
+    np.testing.assert_allclose(fast.hyper_.length_scale, k.k1.k2.length_scale, rtol=0.02)
     assert fast.hyper_.noise == pytest.approx(k.k2.noise_level, rel=0.02)
     np.testing.assert_allclose(fast.predict(xt), exact.predict(xt), atol=0.01)
 
