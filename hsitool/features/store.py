@@ -1,9 +1,10 @@
 """Layout of a features folder and reading it back.
 
-``FEATURES_DIR/features/dataset=<dataset>/agent=<key>/part-<n>.parquet`` (Hive partitioning; the
-key is the agent id with every character outside ``[A-Za-z0-9._-]`` replaced by ``_``; the files
-hold the exact ``agent_id`` column), plus ``manifest.json`` and ``subsample_report.parquet``.
-See ``docs/features.md`` for the columns.
+``FEATURES_DIR/features/dataset=<dataset>/part-<n>.parquet`` (Hive partitioning by dataset; the
+key is the dataset name with every character outside ``[A-Za-z0-9._-]`` replaced by ``_``, see
+:func:`agent_key`; each part holds whole segments of many agents, with the exact ``agent_id``
+column), plus ``manifest.json`` and ``subsample_report.parquet``. Readers that partition by agent
+are not needed: :func:`load_features` filters by ``agent_id``. See ``docs/features.md``.
 """
 
 from __future__ import annotations
