@@ -110,3 +110,54 @@ def test_rerun_converts_log_with_agent_positions(atc_log: Path, tmp_path: Path) 
     want = np.column_stack([table[c].to_numpy() for c in ("x", "y", "z")])
     assert got.shape == want.shape
     np.testing.assert_allclose(np.sort(got, axis=0), np.sort(want, axis=0), atol=1e-3)
+
+
+def test_reads_pointclouds_from_another_writer(tmp_path: Path) -> None:
+    """Another tool's log: mcap's own Writer, a packed 12-byte layout (x, y, agent only),
+    chunks overlapping in time (messages out of order): read_tracks still yields time order."""
+    from foxglove_schemas_protobuf.PackedElementField_pb2 import PackedElementField
+    from foxglove_schemas_protobuf.PointCloud_pb2 import PointCloud
+    from mcap.writer import CompressionType, Writer
+
+    from hsitool.ingest.schema import custom_messages, file_descriptor_set
+
+    path = tmp_path / "foreign.mcap"
+    agent_cls = custom_messages()["AgentInfo"]
+    layout = np.dtype(
+        {
+            "names": ["x", "y", "agent"],
+            "formats": ["<f4", "<f4", "<u4"],
+            "offsets": [0, 4, 8],
+            "itemsize": 12,
+        }
+    )
+    fields = [
+        PackedElementField(name="x", offset=0, type=PackedElementField.FLOAT32),
+        PackedElementField(name="y", offset=4, type=PackedElementField.FLOAT32),
+        PackedElementField(name="agent", offset=8, type=PackedElementField.UINT32),
+    ]
+    stamps = [5, 1, 4, 2, 3, 0]
+    with open(path, "wb") as fh:
+        w = Writer(fh, chunk_size=64, compression=CompressionType.NONE)
+        w.start()
+        s_pc = w.register_schema("foxglove.PointCloud", "protobuf", file_descriptor_set(PointCloud))
+        s_ag = w.register_schema("hsitool.AgentInfo", "protobuf", file_descriptor_set(agent_cls))
+        c_pc = w.register_channel("/tracks", "protobuf", s_pc)
+        c_ag = w.register_channel("/agents", "protobuf", s_ag)
+        for i in range(2):
+            msg = agent_cls(index=i, id=f"x/r/a{i}", kind="human", source_name=f"a{i}")
+            w.add_message(c_ag, log_time=0, data=msg.SerializeToString(), publish_time=0)
+        for k in stamps:
+            pts = np.zeros(2, dtype=layout)
+            pts["x"], pts["y"], pts["agent"] = [k, k + 0.5], [-k, -k - 0.5], [0, 1]
+            m = PointCloud(point_stride=12, fields=fields, data=pts.tobytes())
+            m.timestamp.seconds = k
+            w.add_message(
+                c_pc, log_time=k * 10**9, data=m.SerializeToString(), publish_time=k * 10**9
+            )
+        w.finish()
+    table = pa.Table.from_batches(list(read_tracks(path)))
+    assert table["t"].to_pylist() == [float(k) for k in range(6) for _ in range(2)]
+    np.testing.assert_allclose(table["x"].to_numpy()[1::2], np.arange(6) + 0.5)
+    assert table["agent_id"].to_pylist()[:2] == ["x/r/a0", "x/r/a1"]
+    assert np.isnan(table["vx"].to_numpy()).all() and (table["z"].to_numpy() == 0).all()
