@@ -38,8 +38,8 @@ SERIES_VARIABLES = ("theta_g", "d_g", "v", "risk")
 VO_COLUMNS = ("vo_apex_x", "vo_apex_y", "vo_left_x", "vo_left_y", "vo_right_x", "vo_right_y")
 
 
-def iter_agents(table: pa.Table) -> Iterator[tuple[str, pa.Table]]:
-    """Yield ``(agent_id, rows)`` of a table sorted by agent (as ``load_features`` returns)."""
+def iter_agents(table: pa.Table) -> Iterator[tuple[str, int, int]]:
+    """Yield ``(agent_id, start, stop)`` row ranges of a table sorted by agent."""
     if table.num_rows == 0:
         return
     agent = table.column("agent_id").combine_chunks()
@@ -47,24 +47,64 @@ def iter_agents(table: pa.Table) -> Iterator[tuple[str, pa.Table]]:
     cuts = np.flatnonzero(changed.to_numpy(zero_copy_only=False)) + 1
     bounds = [0, *cuts.tolist(), table.num_rows]
     for a, b in itertools.pairwise(bounds):
-        yield str(agent[a].as_py()), table.slice(a, b - a)
+        yield str(agent[a].as_py()), a, b
 
 
-def _f64(rows: pa.Table, name: str) -> F64:
-    col = rows.column(name)
-    return np.asarray(pc.fill_null(col, np.nan).to_numpy(), dtype=np.float64)
+class _Columns:
+    """The feature table's columns as NumPy arrays, converted once (not per agent)."""
+
+    def __init__(self, table: pa.Table) -> None:
+        self.table = table
+        self.column_names = set(table.column_names)
+        self._cache: dict[str, npt.NDArray[Any]] = {}
+
+    def f64(self, name: str) -> F64:
+        if name not in self._cache:
+            col = pc.fill_null(self.table.column(name), np.nan)
+            self._cache[name] = np.asarray(col.to_numpy(), dtype=np.float64)
+        return self._cache[name]
+
+    def ints(self, name: str) -> I64:
+        key = f"int:{name}"
+        if key not in self._cache:
+            col = pc.fill_null(self.table.column(name), 0)
+            self._cache[key] = np.asarray(col.to_numpy(), dtype=np.int64)
+        return self._cache[key]
+
+    def bool(self, name: str) -> BOOL:
+        key = f"bool:{name}"
+        if key not in self._cache:
+            col = pc.fill_null(self.table.column(name), False)
+            self._cache[key] = np.asarray(col.to_numpy(), dtype=bool)
+        return self._cache[key]
 
 
-def _bool(rows: pa.Table, name: str) -> BOOL:
-    return np.asarray(pc.fill_null(rows.column(name), False).to_numpy(), dtype=bool)
+class _Slice:
+    """One agent's rows ``[a, b)`` of :class:`_Columns`."""
+
+    def __init__(self, cols: _Columns, a: int, b: int) -> None:
+        self.cols, self.a, self.b = cols, a, b
+        self.column_names = cols.column_names
+
+    def f64(self, name: str) -> F64:
+        return self.cols.f64(name)[self.a : self.b]
+
+    def bool(self, name: str) -> BOOL:
+        return self.cols.bool(name)[self.a : self.b]
+
+    def ints(self, name: str) -> I64:
+        return self.cols.ints(name)[self.a : self.b]
+
+    def pylist(self, name: str) -> list[Any]:
+        return list(self.cols.table.column(name).slice(self.a, self.b - self.a).to_pylist())
 
 
 class _Rows:
     """One agent's feature rows with an empty break row between consecutive segments."""
 
-    def __init__(self, axis: TimeAxis, rows: pa.Table) -> None:
-        t = _f64(rows, "t")
-        seg = rows.column("segment").to_numpy()
+    def __init__(self, axis: TimeAxis, rows: _Slice) -> None:
+        t = rows.f64("t")
+        seg = rows.ints("segment")
         cut = np.flatnonzero(np.diff(seg) != 0) + 1
         self.n = len(t)
         self.data_pos = np.arange(self.n) + np.searchsorted(cut, np.arange(self.n), side="right")
@@ -121,13 +161,15 @@ def log_features(
     has_vo = all(c in names for c in VO_COLUMNS)
     subsampled = "kept" in names and not pc.all(pc.fill_null(table.column("kept"), False)).as_py()
     counts: dict[str, int] = {}
-    for aid, rows in iter_agents(table):
+    cols = _Columns(table)
+    for aid, start, stop in iter_agents(table):
+        rows = _Slice(cols, start, stop)
         r = _Rows(axis, rows)
         counts[aid] = r.n
         colour = colours.get(aid, (200, 200, 200))
-        kept = _bool(rows, "kept") if "kept" in names else np.ones(r.n, dtype=bool)
+        kept = rows.bool("kept") if "kept" in names else np.ones(r.n, dtype=bool)
         for var in variables:
-            vals = _f64(rows, var)
+            vals = rows.f64(var)
             ok = np.isfinite(vals)
             if not ok.any():  # nothing to plot (e.g. no goal: no theta_g); never an empty chunk
                 continue
@@ -180,12 +222,12 @@ def _ring(cx: F64, cy: F64, radius: F64, n: int = 33) -> npt.NDArray[np.float64]
 
 
 def _log_current_goal(
-    rr: Any, rec: Any, r: _Rows, rows: pa.Table, goal_radius: dict[str, float]
+    rr: Any, rec: Any, r: _Rows, rows: _Slice, goal_radius: dict[str, float]
 ) -> None:
     """``world/goal_current``: a ring around the focus agent's goal (sent when it changes) and
     ``world/goal_current/link``: a line from the agent to that goal (every row)."""
-    gx, gy = _f64(rows, "goal_x"), _f64(rows, "goal_y")
-    x, y = _f64(rows, "x"), _f64(rows, "y")
+    gx, gy = rows.f64("goal_x"), rows.f64("goal_y")
+    x, y = rows.f64("x"), rows.f64("y")
     active = np.isfinite(gx) & np.isfinite(gy)
     if not active.any():
         return
@@ -217,7 +259,7 @@ def _log_current_goal(
     gone = ~np.isfinite(full_gx)
     change = ~same & ~(gone & np.r_[True, gone[:-1]])
     on = change & ~gone
-    ids = rows.column("goal_id").to_pylist() if "goal_id" in rows.column_names else [None] * r.n
+    ids = rows.pylist("goal_id") if "goal_id" in rows.column_names else [None] * r.n
     full_id: list[str | None] = [None] * len(r.times)
     for pos, gid in zip(r.data_pos.tolist(), ids, strict=True):
         full_id[pos] = gid
@@ -237,8 +279,8 @@ def _log_current_goal(
     )
 
 
-def _log_vo(rr: Any, rec: Any, r: _Rows, aid: str, rows: pa.Table, names: set[str]) -> None:
-    c = {n: _f64(rows, n) for n in VO_COLUMNS}
+def _log_vo(rr: Any, rec: Any, r: _Rows, aid: str, rows: _Slice, names: set[str]) -> None:
+    c = {n: rows.f64(n) for n in VO_COLUMNS}
     active = (
         np.isfinite(c["vo_apex_x"]) & np.isfinite(c["vo_left_x"]) & np.isfinite(c["vo_right_x"])
     )
@@ -246,7 +288,7 @@ def _log_vo(rr: Any, rec: Any, r: _Rows, aid: str, rows: pa.Table, names: set[st
         return
     keep = r.runs(active)
     lengths = r.lengths(active)[keep]
-    dist = _f64(rows, "obstacle_dist")[active] if "obstacle_dist" in names else None
+    dist = rows.f64("obstacle_dist")[active] if "obstacle_dist" in names else None
     reach = np.full(int(active.sum()), 3.0) if dist is None else dist * 1.25 + 0.5
     reach = np.where(np.isfinite(reach), np.clip(reach, 0.5, 15.0), 3.0)
     apex = np.column_stack([c["vo_apex_x"][active], c["vo_apex_y"][active]])
@@ -255,11 +297,11 @@ def _log_vo(rr: Any, rec: Any, r: _Rows, aid: str, rows: pa.Table, names: set[st
         [c["vo_right_x"][active], c["vo_right_y"][active]]
     )
     cone = np.stack([apex, left, right, apex], axis=1)
-    inside = _bool(rows, "inside_vo")[active] if "inside_vo" in names else np.zeros(len(apex), bool)
+    inside = rows.bool("inside_vo")[active] if "inside_vo" in names else np.zeros(len(apex), bool)
     colours = np.where(inside[:, None], VO_INSIDE_COLOUR, VO_OUTSIDE_COLOUR).astype(np.uint8)
     labels = None
     if "risk" in names:
-        risk = _f64(rows, "risk")[active]
+        risk = rows.f64("risk")[active]
         labels = [f"risk {v:.2f}" if np.isfinite(v) else "risk -" for v in risk.tolist()]
     path = entity("world", "vo", aid)
     rec.send_columns(
@@ -273,8 +315,8 @@ def _log_vo(rr: Any, rec: Any, r: _Rows, aid: str, rows: pa.Table, names: set[st
     rec.log(path, rr.LineStrips2D.from_fields(radii=[0.03], draw_order=25.0), static=True)
     have_v = {"vx", "vy", "x", "y"} <= names
     if have_v:
-        origin = np.column_stack([_f64(rows, "x")[active], _f64(rows, "y")[active]])
-        vec = np.column_stack([_f64(rows, "vx")[active], _f64(rows, "vy")[active]])
+        origin = np.column_stack([rows.f64("x")[active], rows.f64("y")[active]])
+        vec = np.column_stack([rows.f64("vx")[active], rows.f64("vy")[active]])
         vec = np.where(np.isfinite(vec), vec, 0.0)
         rec.send_columns(
             entity("world", "vo", aid, "velocity"),
