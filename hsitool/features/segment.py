@@ -250,7 +250,9 @@ class SegmentWriter:
         self._files += 1
 
     def close(self) -> None:
-        """Write whatever is still queued."""
+        """Write whatever is still queued (an empty part when nothing was, to keep the schema)."""
+        if not self._files and not self._pending:
+            self._pending.append(self.schema.empty_table())
         self._write()
 
     def report_table(self) -> pa.Table:

@@ -158,6 +158,15 @@ def test_bad_inputs(log_factory, tmp_path: Path) -> None:  # type: ignore[no-unt
     assert not (tmp_path / "out").exists()  # nothing half-written
 
 
+def test_log_without_samples_still_has_the_schema(log_factory, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    # two observations 10 s apart: both isolated, no sample at all
+    log = log_factory({"a": {"t": np.array([0.0, 10.0]), "x": np.zeros(2), "y": np.zeros(2)}})
+    s = compute_features(log, tmp_path / "f", scenario="moving-obstacles")
+    assert s.samples == 0 and s.isolated_rows == 2
+    table = load_features(tmp_path / "f")
+    assert table.num_rows == 0 and "risk" in table.column_names
+
+
 def _cli(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
         [sys.executable, "-m", "hsitool", *args], capture_output=True, text=True, timeout=120
