@@ -24,6 +24,7 @@ __all__ = [
     "id_part",
     "kind_from_role",
     "namespaced_ids",
+    "pad_trailing_columns",
     "read_header_lines",
     "unit_scale",
 ]
@@ -107,6 +108,22 @@ def read_header_lines(
                 return lines, text, offset
             lines.append(text)
     raise InputError(path, f"wrong header: no {what} in the first {max_lines} lines", line=1)
+
+
+def pad_trailing_columns(path: Path, offset: int, names: list[str], delimiter: str) -> list[str]:
+    """Names extended for empty trailing fields (exports ending each line with a delimiter)."""
+    with open(path, "rb") as fh:
+        fh.seek(offset)
+        for raw in fh:
+            text = raw.decode("utf-8", errors="replace").rstrip("\r\n")
+            if not text.strip():
+                continue
+            fields = text.split(delimiter)
+            extra = fields[len(names) :]
+            if extra and all(not f.strip() for f in extra):
+                return names + [f"_trailing_{i}" for i in range(len(extra))]
+            return names
+    return names
 
 
 def drop_null_rows(

@@ -25,6 +25,7 @@ from hsitool.ingest.common import (
     drop_null_rows,
     id_part,
     kind_from_role,
+    pad_trailing_columns,
     read_header_lines,
 )
 from hsitool.ingest.textio import check_on_bad, iter_blocks, time_order_mask
@@ -104,7 +105,9 @@ def convert_magni(
             if col not in names:
                 raise InputError(src, "missing centroid column", line=header_line, field=col)
             cols[(b, axis)] = col
-    names = [n if n else f"_empty_{i}" for i, n in enumerate(names)]
+    names = pad_trailing_columns(
+        src, offset, [n if n else f"_empty_{i}" for i, n in enumerate(names)], ","
+    )
     include = ["Frame", "Time", *cols.values()]
     types = {n: pa.float64() for n in include}
     run = run or magni_run_name(src)

@@ -19,7 +19,6 @@ import logging
 import re
 from collections import Counter
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pyarrow as pa
@@ -31,6 +30,8 @@ from hsitool.ingest.common import (
     drop_null_rows,
     id_part,
     kind_from_role,
+    pad_trailing_columns,
+    read_header_lines,
 )
 from hsitool.ingest.textio import check_on_bad, iter_blocks, time_order_mask
 from hsitool.ingest.writer import SourceInfo, TrackWriter, WriteSummary
@@ -101,7 +102,9 @@ def _parse_tsv_header(src: Path) -> tuple[dict[str, list[str]], list[str], int, 
     def is_columns(text: str) -> bool:
         return text.split("\t", 1)[0].strip() == "Frame"
 
-    lines, header, offset = read_header_lines_tsv(src, is_columns)
+    lines, header, offset = read_header_lines(
+        src, until=is_columns, max_lines=64, what="'Frame<TAB>Time' column line"
+    )
     keys: dict[str, list[str]] = {}
     for number, text in enumerate(lines, start=1):
         key, *values = text.split("\t")
@@ -112,12 +115,6 @@ def _parse_tsv_header(src: Path) -> tuple[dict[str, list[str]], list[str], int, 
         raise InputError(src, "wrong header: no NO_OF_FRAMES line (not a Qualisys TSV)", line=1)
     names = [n.strip() for n in header.split("\t")]
     return keys, names, offset, len(lines) + 2
-
-
-def read_header_lines_tsv(src: Path, until: Any) -> tuple[list[str], str, int]:
-    from hsitool.ingest.common import read_header_lines
-
-    return read_header_lines(src, until=until, max_lines=64, what="'Frame<TAB>Time' column line")
 
 
 def convert_thor_tsv(
@@ -134,7 +131,9 @@ def convert_thor_tsv(
     keys, names, offset, first_line = _parse_tsv_header(src)
     if "Time" not in names:
         raise InputError(src, "missing column 'Time'", line=first_line - 1, field="Time")
-    names = [n if n else f"_empty_{i}" for i, n in enumerate(names)]
+    names = pad_trailing_columns(
+        src, offset, [n if n else f"_empty_{i}" for i, n in enumerate(names)], "\t"
+    )
     markers: dict[str, dict[str, dict[str, str]]] = {}
     for name in names:
         m = _MARKER.match(name)
@@ -341,6 +340,7 @@ def convert_thor_mat(
     ids = pa.array([f"{id_part(dataset)}/{id_part(run)}/{b}" for b in bodies])
     kinds = pa.array([thor_kind(b) for b in bodies])
     n_frames = pos.shape[2]
+    size = src.stat().st_size
     with TrackWriter(out, source, goals=ctx.goals) as writer:
         for start in range(0, n_frames, _MAT_BATCH_FRAMES):
             stop = min(start + _MAT_BATCH_FRAMES, n_frames)
@@ -350,6 +350,6 @@ def convert_thor_mat(
             writer.count_read(part.shape[0] * len(bodies))
             writer.count_dropped("body_lost", int((~valid).sum()))
             _write_states(writer, t, part, valid, ids, kinds)
-            if ctx.advance is not None:
-                ctx.advance(0)
+            if ctx.advance is not None:  # progress over the file's bytes, by frames done
+                ctx.advance(int(size * (stop - start) / max(n_frames, 1)))
     return writer.summary

@@ -259,3 +259,13 @@ def test_sorted_csv_external_sort_equals_in_memory(tmp_path: Path) -> None:
     assert_same(one, many)
     assert one.num_rows == len({(t, i) for t, i, _ in rows})
     assert not list(tmp_path.glob(".hsitool-sort.*"))
+
+
+def test_thor_tsv_with_trailing_tabs(tmp_path: Path) -> None:
+    """Some Qualisys exports end every line with a tab: the empty last field is ignored."""
+    src, exp = rawfiles.write_thor_tsv(tmp_path / "Exp_1_run_2.tsv")
+    lines = src.read_text().splitlines()
+    src.write_text("\n".join(lines[:11] + [ln + "\t" for ln in lines[11:]]) + "\n")
+    out = tmp_path / "run.mcap"
+    convert(src, out, fmt="thor")
+    assert_matches(tracks(out), exp)
