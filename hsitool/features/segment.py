@@ -224,7 +224,11 @@ class SegmentWriter:
         """Finish closed segments (whole segments, any order) and queue their rows."""
         if len(arr) == 0:
             return
-        arr = arr[np.lexsort((arr["k"], arr["seg"], arr["code"]))]
+        # (code, k) order is (code, seg, k) order: segments are consecutive in time per agent
+        key = arr["code"].astype(np.int64) << 40 | arr["k"]
+        order = np.argsort(key, kind="stable")
+        if not np.array_equal(order, np.arange(len(order))):
+            arr = arr[order]
         table = self.table(arr)
         self.rows += table.num_rows
         self.kept += int(np.count_nonzero(table.column("kept").to_numpy(zero_copy_only=False)))
