@@ -99,12 +99,18 @@ def _load_features(
     return table
 
 
-def _rows_by_agent(table: pa.Table) -> list[str]:
-    counts = pc.value_counts(table.column("agent_id")).to_pylist()
-    return [
-        str(c["values"])
-        for c in sorted(counts, key=lambda c: (-int(c["counts"]), str(c["values"])))
-    ]
+def _rank_agents(table: pa.Table) -> list[str]:
+    """Agents by the number of finite series values they hold (most first), ties by id."""
+    present = [v for v in SERIES_VARIABLES if v in table.column_names]
+    score = np.zeros(table.num_rows)
+    for var in present:
+        vals = np.asarray(pc.fill_null(table.column(var), np.nan).to_numpy(), dtype=float)
+        score += np.isfinite(vals)
+    keys = pc.dictionary_encode(table.column("agent_id").combine_chunks())
+    codes = keys.indices.to_numpy(zero_copy_only=False)
+    totals = np.bincount(codes, weights=score, minlength=len(keys.dictionary))
+    names = [str(n) for n in keys.dictionary.to_pylist()]
+    return [names[i] for i in sorted(range(len(names)), key=lambda i: (-totals[i], names[i]))]
 
 
 def load_inputs(
@@ -156,7 +162,7 @@ def _plan(inputs: RecordingInputs) -> None:
     )
     ranked: list[str] = []
     if inputs.features is not None and inputs.features.num_rows:
-        ranked = _rows_by_agent(inputs.features)
+        ranked = _rank_agents(inputs.features)
         ranked.sort(key=lambda a: kinds.get(a) != "human")  # stable: humans first
         lay.series_vars = [v for v in SERIES_VARIABLES if v in inputs.features.column_names]
     if inputs.agents:
@@ -167,7 +173,17 @@ def _plan(inputs: RecordingInputs) -> None:
         inputs.focus = ranked[0] if ranked else (humans[0] if humans else None)
         shown = ranked
     lay.series_agents = shown[:MAX_SERIES_AGENTS]
-    if not lay.series_agents:
+    if lay.series_agents and inputs.features is not None:
+        # a view per variable that has data for the shown agents
+        mine = inputs.features.filter(
+            pc.is_in(inputs.features.column("agent_id"), pa.array(lay.series_agents))
+        )
+        lay.series_vars = [
+            v
+            for v in lay.series_vars
+            if np.isfinite(np.asarray(pc.fill_null(mine.column(v), np.nan), dtype=float)).any()
+        ]
+    else:
         lay.series_vars = []
     lay.graph = inputs.graph is not None
     pred = inputs.predictions
@@ -223,7 +239,13 @@ def record(rec: Any, inputs: RecordingInputs, *, batch_rows: int = 65_536) -> Re
             )
         )
         feature_rows = log_features(
-            rec, axis, inputs.features, colours=colours, focus=inputs.focus, goal_radius=radius
+            rec,
+            axis,
+            inputs.features,
+            colours=colours,
+            focus=inputs.focus,
+            goal_radius=radius,
+            labelled=set(inputs.layout.series_agents),
         )
     if inputs.graph is not None:
         log_graph(rec, inputs.graph)

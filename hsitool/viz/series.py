@@ -149,8 +149,11 @@ def log_features(
     colours: dict[str, tuple[int, int, int]],
     focus: str | None,
     goal_radius: dict[str, float] | None = None,
+    labelled: set[str] | None = None,
 ) -> dict[str, int]:
     """Log series for every agent of ``table``, VO cones, and the focus agent's current goal.
+
+    VO cones carry a ``risk`` label for the ``labelled`` agents only (those shown in the views).
 
     Returns the number of feature rows per agent.
     """
@@ -206,7 +209,7 @@ def log_features(
                     strict=True,
                 )
         if has_vo:
-            _log_vo(rr, rec, r, aid, rows, names)
+            _log_vo(rr, rec, r, aid, rows, names, labelled is None or aid in labelled)
         if aid == focus and {"goal_x", "goal_y", "x", "y"} <= names:
             _log_current_goal(rr, rec, r, rows, goal_radius or {})
     return counts
@@ -279,7 +282,9 @@ def _log_current_goal(
     )
 
 
-def _log_vo(rr: Any, rec: Any, r: _Rows, aid: str, rows: _Slice, names: set[str]) -> None:
+def _log_vo(
+    rr: Any, rec: Any, r: _Rows, aid: str, rows: _Slice, names: set[str], label: bool
+) -> None:
     c = {n: rows.f64(n) for n in VO_COLUMNS}
     active = (
         np.isfinite(c["vo_apex_x"]) & np.isfinite(c["vo_left_x"]) & np.isfinite(c["vo_right_x"])
@@ -300,7 +305,7 @@ def _log_vo(rr: Any, rec: Any, r: _Rows, aid: str, rows: _Slice, names: set[str]
     inside = rows.bool("inside_vo")[active] if "inside_vo" in names else np.zeros(len(apex), bool)
     colours = np.where(inside[:, None], VO_INSIDE_COLOUR, VO_OUTSIDE_COLOUR).astype(np.uint8)
     labels = None
-    if "risk" in names:
+    if label and "risk" in names:
         risk = rows.f64("risk")[active]
         labels = [f"risk {v:.2f}" if np.isfinite(v) else "risk -" for v in risk.tolist()]
     path = entity("world", "vo", aid)

@@ -11,10 +11,10 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pytest
 from conftest import AGENTS, GAP, GAP_AGENT, GOALS, Bundle, write_log
-from viz_support import path, positions, read_rrd, scalars
+from viz_support import blueprint_views, path, positions, read_rrd, scalars
 
 from hsitool.errors import InputError, VizError
-from hsitool.viz import write_recording
+from hsitool.viz import entity, write_recording
 
 
 @pytest.fixture(scope="module")
@@ -180,6 +180,33 @@ def test_prediction_traces(full: tuple[Path, dict], bundle: Bundle) -> None:
     for series in ("actual", "causal", "non_causal"):
         _t, vals = scalars(ents[path("prediction", "v", "p:7", series)])
         np.testing.assert_allclose([v[0] for v in vals if v], sel.column(series).to_numpy())
+
+
+def test_default_blueprint_in_the_file(full: tuple[Path, dict]) -> None:
+    out, _ents = full
+    views = blueprint_views(out)
+    assert views["World"][:2] == ("2D", "world")
+    assert views["Causal graph"][:2] == ("Graph", "causal/graph")
+    assert views["Links"][:2] == ("TextDocument", "causal/links")
+    assert views["NMAE"][:2] == ("TextDocument", "prediction/nmae")
+    for var in ("theta_g", "d_g", "v", "risk"):
+        kind, origin, contents = views[var]
+        assert (kind, origin) == ("TimeSeries", "series")
+        assert f"+ {entity('series', 'p:7', var)}/**" in contents  # escaped ids in filters
+    assert views["prediction v (p:7)"][:2] == ("TimeSeries", "prediction/v")
+
+
+def test_views_only_for_variables_with_data(bundle: Bundle, tmp_path: Path) -> None:
+    from hsitool.viz import load_inputs
+
+    lay = load_inputs(bundle.log, features=bundle.features, agents=["robot/1"]).layout
+    assert lay.series_vars == ["v"]  # the robot has no goal (theta_g, d_g) and no risk
+    views = blueprint_views(
+        write_recording(
+            bundle.log, tmp_path / "r.rrd", features=bundle.features, agents=["robot/1"]
+        )
+    )
+    assert set(views) == {"World", "v"}
 
 
 def test_rerun_rrd_verify_passes(full: tuple[Path, dict], rerun_env: dict[str, str]) -> None:

@@ -73,3 +73,27 @@ def scalars(ent: Entity) -> tuple[np.ndarray, list[list[float]]]:
     table = ent.table()
     t = table.column("time").cast(pa.int64()).to_numpy() / 1e9
     return t, table.column("Scalars:scalars").to_pylist()
+
+
+def blueprint_views(path: Path) -> dict[str, tuple[str, str, list[str]]]:
+    """Views of the default blueprint stored in an .rrd: name -> (class, origin, contents)."""
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(path)
+    (bp,) = reader.blueprints()
+    by_entity: dict[str, dict[str, Any]] = defaultdict(dict)
+    for chunk in reader.store(store=bp).stream():
+        batch = chunk.to_record_batch()
+        for name in batch.schema.names:
+            if ":" in name:
+                by_entity[chunk.entity_path][name] = batch.column(name)[batch.num_rows - 1].as_py()
+    views = {}
+    for ent, comps in by_entity.items():
+        if "ViewBlueprint:class_identifier" in comps:
+            query = by_entity.get(ent + "/ViewContents", {}).get("ViewContents:query", [])
+            views[comps["ViewBlueprint:display_name"][0]] = (
+                comps["ViewBlueprint:class_identifier"][0],
+                comps["ViewBlueprint:space_origin"][0],
+                query,
+            )
+    return views
