@@ -63,6 +63,7 @@ class RecordingInputs:
     predictions: Predictions | None = None
     focus: str | None = None
     layout: Layout = field(default_factory=Layout)
+    sources: list[str] = field(default_factory=list)
 
 
 @dataclass
@@ -140,6 +141,7 @@ def load_inputs(
     inputs = RecordingInputs(
         p, registry, read_goals(p), read_obstacles(p), metadata, wanted, start, end
     )
+    inputs.sources = [str(p) for p in (features, graph, predictions)]
     if features is not None:
         inputs.features = _load_features(Path(features), wanted, start, end)
     if graph is not None:
@@ -197,10 +199,11 @@ def _plan(inputs: RecordingInputs) -> None:
 
 
 def _recording_id(inputs: RecordingInputs) -> str:
-    """A recording id stable for the same inputs (log name, size, selection)."""
+    """A recording id stable for the same inputs (log name and size, other inputs, selection)."""
     h = hashlib.sha256()
     st = inputs.log.stat()
-    h.update(f"{inputs.log.name}|{st.st_size}|{inputs.agents}|{inputs.start}|{inputs.end}".encode())
+    h.update(f"{inputs.log.name}|{st.st_size}|{inputs.sources}".encode())
+    h.update(f"{inputs.agents}|{inputs.start}|{inputs.end}".encode())
     return str(uuid.UUID(bytes=h.digest()[:16], version=4))
 
 
