@@ -309,6 +309,8 @@ def iter_chunk_messages(
             break
         if start is not None and ci.message_end_time < start:
             continue
+        if ci.message_index_offsets and not channel_ids & ci.message_index_offsets.keys():
+            continue  # no message of these channels in this chunk
         stream.seek(ci.chunk_start_offset)
         rec = stream.read(ci.chunk_length)
         if len(rec) < ci.chunk_length or rec[0] != _OP_CHUNK:

@@ -71,8 +71,8 @@ def read_agents(path: str | Path) -> pa.Table:
     """The agent registry: columns ``index`` (uint32), ``agent_id``, ``kind``, ``source_name``."""
     cls = custom_messages()["AgentInfo"]
     rows: dict[str, list[Any]] = {"index": [], "agent_id": [], "kind": [], "source_name": []}
-    for _ch, msg in _iter_raw(path, [AGENTS_TOPIC]):
-        m = cls.FromString(msg.data)
+    for _t, _topic, data in _iter_payloads(path, [AGENTS_TOPIC], None, None):
+        m = cls.FromString(data)
         rows["index"].append(m.index)
         rows["agent_id"].append(m.id)
         rows["kind"].append(m.kind)
@@ -91,8 +91,8 @@ def read_goals(path: str | Path) -> pa.Table:
     """The goals stored in a log: columns ``goal_id, x, y, radius`` (metres)."""
     cls = custom_messages()["Goal"]
     rows: dict[str, list[Any]] = {"goal_id": [], "x": [], "y": [], "radius": []}
-    for _ch, msg in _iter_raw(path, [GOALS_TOPIC]):
-        m = cls.FromString(msg.data)
+    for _t, _topic, data in _iter_payloads(path, [GOALS_TOPIC], None, None):
+        m = cls.FromString(data)
         rows["goal_id"].append(m.id)
         rows["x"].append(m.x)
         rows["y"].append(m.y)
@@ -104,8 +104,8 @@ def read_obstacles(path: str | Path) -> list[dict[str, Any]]:
     """Static obstacles: dicts with ``obstacle_id``, ``xs``, ``ys``, ``radius``."""
     cls = custom_messages()["StaticObstacle"]
     out = []
-    for _ch, msg in _iter_raw(path, [OBSTACLES_TOPIC]):
-        m = cls.FromString(msg.data)
+    for _t, _topic, data in _iter_payloads(path, [OBSTACLES_TOPIC], None, None):
+        m = cls.FromString(data)
         out.append({"obstacle_id": m.id, "xs": list(m.xs), "ys": list(m.ys), "radius": m.radius})
     return out
 
@@ -200,8 +200,9 @@ def _points_bytes(data: bytes) -> tuple[int, bytes]:
 
 def _iter_payloads(
     path: str | Path, topics: Sequence[str], start: float | None, end: float | None
-) -> Iterator[tuple[int, bytes]]:
-    """(log_time ns, data) of the topics' messages in time order; fast path for our layout."""
+) -> Iterator[tuple[int, str, bytes]]:
+    """(log_time ns, topic, data) of the topics' messages in time order (fast path for files
+    whose chunks do not overlap in time, the mcap reader otherwise)."""
     from mcap.exceptions import McapError
 
     from hsitool.ingest.mcapfile import chunks_in_time_order, iter_chunk_messages
@@ -219,10 +220,12 @@ def _iter_payloads(
             and summary.chunk_indexes
             and chunks_in_time_order(summary.chunk_indexes)
         ):
-            ids = {c.id for c in summary.channels.values() if c.topic in set(topics)}
+            topic_of = {c.id: c.topic for c in summary.channels.values() if c.topic in topics}
             try:
-                for stamp, _ch, data in iter_chunk_messages(fh, summary.chunk_indexes, ids, lo, hi):
-                    yield stamp, data
+                for stamp, ch, data in iter_chunk_messages(
+                    fh, summary.chunk_indexes, set(topic_of), lo, hi
+                ):
+                    yield stamp, topic_of[ch], data
             except (ValueError, struct.error, OSError) as err:
                 raise InputError(path, f"corrupt MCAP chunk ({err})") from err
             return
@@ -233,8 +236,8 @@ def _iter_payloads(
         kw["starting_at"] = lo
     if hi is not None:
         kw["ending_before"] = hi
-    for _ch, msg in _iter_raw(path, topics, **kw):
-        yield msg.log_time, msg.data
+    for ch, msg in _iter_raw(path, topics, **kw):
+        yield msg.log_time, ch.topic, msg.data
 
 
 def _seconds(stamp: int) -> float:
@@ -246,7 +249,7 @@ def _seconds(stamp: int) -> float:
 def _decoded(
     path: str | Path, topics: Sequence[str] | None, start: float | None, end: float | None
 ) -> Iterator[tuple[float, int, bytes]]:
-    for stamp, data in _iter_payloads(path, topics or [TRACKS_TOPIC], start, end):
+    for stamp, _topic, data in _iter_payloads(path, topics or [TRACKS_TOPIC], start, end):
         try:
             n, raw = _points_bytes(data)
         except Exception as err:  # protobuf DecodeError and layout errors
@@ -279,19 +282,50 @@ def read_tracks(
     Memory is bounded by ``batch_rows`` (a batch holds whole time steps, so it may exceed it by
     one step). ``start`` (inclusive) and ``end`` (exclusive) are in seconds of the log's clock.
     """
-    agents = read_agents(path)
-    order = np.argsort(agents.column("index").to_numpy())
-    ids = agents.column("agent_id").take(pa.array(order)).combine_chunks()
-    kinds = agents.column("kind").take(pa.array(order)).combine_chunks()
+    track_topics = list(topics or [TRACKS_TOPIC])
+    agent_cls = custom_messages()["AgentInfo"]
+    registry: dict[int, tuple[str, str]] = {}
+    if start is not None:  # registry messages before ``start`` would be skipped: read it all
+        preload = read_agents(path)
+        for i, a, k in zip(
+            preload["index"].to_pylist(),
+            preload["agent_id"].to_pylist(),
+            preload["kind"].to_pylist(),
+            strict=True,
+        ):
+            registry[i] = (a, k)
+    ids = pa.array([], pa.string())
+    kinds = pa.array([], pa.string())
+    n_known = -1
     raws: list[bytes] = []
     times: list[float] = []
     counts: list[int] = []
     size = 0
 
+    def lookup(max_index: int) -> tuple[pa.Array, pa.Array]:
+        nonlocal ids, kinds, n_known
+        if len(registry) != n_known:
+            if max_index not in registry or len(registry) <= max_index:
+                # a foreign file may register agents after their first step: read all of them
+                full = read_agents(path)
+                for i, a, k in zip(
+                    full["index"].to_pylist(),
+                    full["agent_id"].to_pylist(),
+                    full["kind"].to_pylist(),
+                    strict=True,
+                ):
+                    registry[i] = (a, k)
+            n = max(registry) + 1 if registry else 0
+            ids = pa.array([registry.get(i, ("", ""))[0] for i in range(n)], pa.string())
+            kinds = pa.array([registry.get(i, ("", ""))[1] for i in range(n)], pa.string())
+            n_known = len(registry)
+        return ids, kinds
+
     def flush() -> pa.RecordBatch:
         pts = np.frombuffer(b"".join(raws), dtype=POINT_DTYPE, count=size)
         agent = pts["agent"]
-        if int(agent.max()) >= len(ids):
+        ids, kinds = lookup(int(agent.max()))
+        if int(agent.max()) >= len(ids) or not all(int(a) in registry for a in np.unique(agent)):
             raise InputError(path, "a /tracks message names an agent missing from /agents")
         idx = pa.array(agent)
         cols = [
@@ -305,11 +339,19 @@ def read_tracks(
         ]
         return pa.RecordBatch.from_arrays(cols, schema=TRACK_SCHEMA)
 
-    for t, n, raw in _decoded(path, topics, start, end):
+    for stamp, topic, data in _iter_payloads(path, [*track_topics, AGENTS_TOPIC], start, end):
+        if topic == AGENTS_TOPIC and topic not in track_topics:
+            m = agent_cls.FromString(data)
+            registry[m.index] = (m.id, m.kind)
+            continue
+        try:
+            n, raw = _points_bytes(data)
+        except Exception as err:  # protobuf DecodeError and layout errors
+            raise InputError(path, f"bad /tracks message at log_time {stamp} ({err})") from err
         if not n:
             continue
         raws.append(raw)
-        times.append(t)
+        times.append(_seconds(stamp))
         counts.append(n)
         size += n
         if size >= batch_rows:
