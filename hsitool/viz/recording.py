@@ -217,6 +217,7 @@ def new_stream(inputs: RecordingInputs) -> Any:
 def record(rec: Any, inputs: RecordingInputs, *, batch_rows: int = 65_536) -> RecordingSummary:
     """Log everything of ``inputs`` into the stream ``rec`` (its sinks are set by the caller)."""
     from hsitool.ingest import read_tracks
+    from hsitool.progress import progress
 
     rec.send_recording_name(inputs.log.stem)
     axis = TimeAxis()
@@ -224,8 +225,16 @@ def record(rec: Any, inputs: RecordingInputs, *, batch_rows: int = 65_536) -> Re
     log_goals(rec, inputs.goals)
     log_obstacles(rec, inputs.obstacles)
     world = WorldLogger(rec, axis, styles, agents=inputs.agents)
-    for batch in read_tracks(inputs.log, start=inputs.start, end=inputs.end, batch_rows=batch_rows):
-        world.add_batch(batch)
+    try:
+        total: float | None = float(inputs.metadata.get("rows_written", ""))
+    except ValueError:
+        total = None
+    with progress("viz: tracks", total=total) as bar:
+        for batch in read_tracks(
+            inputs.log, start=inputs.start, end=inputs.end, batch_rows=batch_rows
+        ):
+            world.add_batch(batch)
+            bar.advance(batch.num_rows)
     world.finish()
     if world.rows == 0:
         log.warning("%s: no track rows in the selected agents and time span", inputs.log)
