@@ -9,6 +9,7 @@ are not needed: :func:`load_features` filters by ``agent_id``. See ``docs/featur
 
 from __future__ import annotations
 
+import itertools
 import re
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -91,6 +92,6 @@ def iter_segments(table: pa.Table) -> Iterator[tuple[str, int, pa.Table]]:
 
     cuts = np.flatnonzero(changed.to_numpy(zero_copy_only=False)) + 1
     bounds = [0, *cuts.tolist(), table.num_rows]
-    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+    for a, b in itertools.pairwise(bounds):
         part = table.slice(a, b - a)
         yield str(agent[a].as_py()), int(seg[a].as_py()), part

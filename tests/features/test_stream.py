@@ -81,6 +81,14 @@ def test_segments_split_at_gaps_and_resampling_is_linear(log_factory, tmp_path: 
     assert counts.max() == 20 and counts.sum() == len(df)
 
 
+def test_rate_from_the_median_step_when_the_log_has_none(log_factory, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    t = np.round(np.arange(0, 30, 0.04), 6)  # 25 Hz, no frame rate in the metadata
+    log = log_factory({"a": {"t": t, "x": t, "y": 0 * t}}, rate=None)
+    s = compute_features(log, tmp_path / "f")
+    assert s.rate_hz == pytest.approx(25.0) and s.max_gap_s == pytest.approx(0.5)
+    assert s.samples == len(t) and s.segments == 1
+
+
 def test_readable_by_pandas_polars_duckdb_and_manifest(log_factory, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     import duckdb
     import pandas as pd
