@@ -1,11 +1,12 @@
 """``compute_features``: stream a common-schema MCAP log into a features folder.
 
-Data flow per chunk of ``read_tracks``: raw states -> :class:`Resampler` (regular grid, segments)
--> a small pool of samples whose time step may still gain agents -> once a time step is final
-(every agent present at it is known: the reader is ``max_gap`` past it) the cross-agent step
-(closest obstacle, VO) runs on all final samples at once -> per-agent buffers -> each segment,
-once closed, is finished (goals, theta_g, d_g, v, risk, subsampling) and written as one Parquet
-file. Memory holds one open segment per agent (at most ``max_segment`` samples) plus the pool.
+Set-up here (parameters, rate, gap bound, goals), then :class:`FeatureStream` does the work: raw
+states -> :class:`Resampler` (regular grid, segments) -> a small pool of samples whose time step
+may still gain agents -> once a step is final the cross-agent step (closest obstacle, VO) runs on
+all final samples at once -> samples wait per agent until their segment closes -> closed segments
+are finished together (goals, theta_g, d_g, v, risk, subsampling) and written as Parquet parts.
+Memory holds the open segments (at most ``max_segment`` samples each), one time block and the
+pool; see docs/features.md.
 """
 
 from __future__ import annotations

@@ -33,7 +33,8 @@ class GoalMiner:
         self.still_speed = still_speed
         self.max_gap = max_gap
         self.end_weight = end_weight
-        self.weights: dict[tuple[int, int], float] = {}
+        # integer milliseconds, so sums do not depend on the order of chunks
+        self.weights: dict[tuple[int, int], int] = {}
         self.last: dict[int, tuple[float, float, float]] = {}
 
     def _add(self, x: np.ndarray, y: np.ndarray, w: np.ndarray) -> None:
@@ -42,9 +43,11 @@ class GoalMiner:
         ix = np.floor(x / self.cell).astype(np.int64)
         iy = np.floor(y / self.cell).astype(np.int64)
         keys, inv = np.unique(np.column_stack([ix, iy]), axis=0, return_inverse=True)
-        sums = np.bincount(inv.ravel(), weights=w, minlength=len(keys))
+        ms = np.round(np.asarray(w, np.float64) * 1000.0).astype(np.int64)
+        sums = np.zeros(len(keys), np.int64)
+        np.add.at(sums, inv.ravel(), ms)
         for (kx, ky), s in zip(keys.tolist(), sums.tolist(), strict=True):
-            self.weights[(kx, ky)] = self.weights.get((kx, ky), 0.0) + s
+            self.weights[(kx, ky)] = self.weights.get((kx, ky), 0) + s
 
     def push(self, code: np.ndarray, t: np.ndarray, x: np.ndarray, y: np.ndarray) -> None:
         """Add one time-ordered chunk of raw states."""
@@ -87,7 +90,7 @@ class GoalMiner:
         if not self.weights:
             return GoalSet((), np.zeros(0), np.zeros(0), np.zeros(0))
         keys = np.array(sorted(self.weights), dtype=np.float64)
-        w = np.array([self.weights[(int(a), int(b))] for a, b in keys])
+        w = np.array([self.weights[(int(a), int(b))] for a, b in keys], np.float64) / 1000.0
         cx = (keys[:, 0] + 0.5) * self.cell
         cy = (keys[:, 1] + 0.5) * self.cell
         total = float(w.sum())

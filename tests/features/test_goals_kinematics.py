@@ -170,3 +170,22 @@ def test_auto_goals_found_at_dwell_places(log_factory, tmp_path: Path) -> None: 
     for px, py in places:
         assert np.min(np.hypot(centres[:, 0] - px, centres[:, 1] - py)) < 0.5
     assert df.d_g.notna().mean() > 0.9
+
+
+def test_mined_goals_do_not_depend_on_chunk_size(log_factory, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    rng = np.random.default_rng(9)
+    agents = {}
+    for i in range(4):
+        t = np.round(np.arange(0, 20, 0.1) + i, 6)
+        s = np.clip((t - t[0] - 5) / 8, 0, 1)
+        agents[f"p{i}"] = {
+            "t": t,
+            "x": -4 + 8 * s + rng.normal(0, 0.03, len(t)),
+            "y": rng.normal(0, 0.03, len(t)),
+        }
+    log = log_factory(agents)
+    a = compute_features(log, tmp_path / "a", goals="auto", chunk_rows=7)
+    b = compute_features(log, tmp_path / "b", goals="auto", chunk_rows=10**6)
+    assert a.goals == b.goals >= 2
+    ta, tb = load_features(tmp_path / "a"), load_features(tmp_path / "b")
+    assert ta.to_pandas().equals(tb.to_pandas())
