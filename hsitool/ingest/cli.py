@@ -189,8 +189,10 @@ def csv(
 ) -> None:
     """Convert a generic CSV / whitespace track file (ETH/UCY obsmat, derived datasets) to MCAP.
 
-    Example: hsitool ingest csv obsmat.txt --sep whitespace --time 0 --id 1 --x 2 --y 4
-    --vx 5 --vy 7 --time-scale 0.0667 --dataset eth --run seq_eth -o seq_eth.mcap
+    Example: hsitool ingest csv obsmat.txt --sep whitespace --time 0 --id 1 --x 2 --y 4 -o e.mcap
+
+    ETH/UCY obsmat columns are frame, ped, x, z, y, vx, vz, vy (add --vx 5 --vy 7 and
+    --time-scale, e.g. 0.0667 s per frame for seq_eth); --sort for files not in time order.
     """
     _run(
         ctx,
