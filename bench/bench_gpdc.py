@@ -44,32 +44,38 @@ def scm(t: int, seed: int) -> np.ndarray:
     return x[200:]
 
 
-def sim_series(t: int, seed: int) -> tuple[dict[int, np.ndarray], list[str]]:
-    """(theta_g, d_g, v) per agent from the simulator's human-goal scenario, about t rows."""
+def sim_series(
+    t: int, seed: int, rate: float = 10.0, duration: float = 120.0
+) -> tuple[dict[int, np.ndarray], list[str]]:
+    """(theta_g, d_g, v) per agent segment, simulator human-goal scenario, features at ``rate``.
+
+    Enough agents are simulated for about ``t`` rows in total; the series are cut at ``t``.
+    """
     from hsitool.features import compute_features
     from hsitool.features.store import iter_segments, load_features
     from hsitool.sim import simulate, write_mcap
 
     variables = ["theta_g", "d_g", "v"]
+    n_agents = min(9, max(2, -(-t // int(duration * rate * 0.9))))
+    duration = max(duration, t / (n_agents * rate * 0.85))  # the simulator allows <= 9 agents
     with tempfile.TemporaryDirectory() as tmp:
-        res = simulate("human-goal", seed=seed)
+        res = simulate("human-goal", seed=seed, n_agents=n_agents, duration=duration)
         log = Path(tmp) / "sim.mcap"
         write_mcap(res, log)
         feat = Path(tmp) / "feat"
-        compute_features(log, feat, scenario="human-goal")
+        compute_features(log, feat, scenario="human-goal", rate=rate)
         table = load_features(feat, only_kept=True)
         data: dict[int, np.ndarray] = {}
         total = 0
         for _agent, _seg, rows in iter_segments(table):
             arr = np.column_stack([np.asarray(rows[v], dtype=np.float64) for v in variables])
-            arr = arr[np.all(np.isfinite(arr), axis=1)]
+            arr = arr[np.all(np.isfinite(arr), axis=1)][: max(0, t - total)]
             if arr.shape[0] < 10:
                 continue
-            arr = arr[: max(0, t - total)]
-            if arr.shape[0] < 10:
-                break
             data[len(data)] = arr
             total += arr.shape[0]
+            if total >= t:
+                break
     return data, variables
 
 
