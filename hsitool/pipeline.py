@@ -1,9 +1,414 @@
-"""The one-command pipeline: ingest -> features -> discover -> predict -> viz (filled by issue 5)."""
+"""The one-command pipeline: ingest -> features -> discover -> predict -> viz.
+
+``run_pipeline(src, out_dir, fmt=...)`` writes under OUT_DIR::
+
+    log.mcap        the common-schema log (converted, or a copy of an MCAP input)
+    features/       hsitool features output
+    graph/          graph.json, graph.png, graph.md, manifest.json
+    predict/        metrics.json, metrics.md, traces.parquet, nmae.png, trace_<var>.png
+    report.md       links the graph, the NMAE table and the plots, with the parameters
+
+Each stage writes its folder atomically; report.md is written last. Defaults are the paper's
+method with two caps that keep a run on a laptop in minutes: tracks are resampled to at most
+10 Hz (``rate="auto"``; the paper's THÖR processing keeps every 10th 100 Hz sample) and GPDC sees
+at most ``max_samples`` time steps (tigramite GPDC costs ~T^3: T = 500 ~12 s, T = 2000 ~6 min).
+"""
 
 from __future__ import annotations
 
+import json
+import logging
+import os
+import shutil
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Any
+
 import typer
+
+if TYPE_CHECKING:
+    from hsitool.causal.graph import CausalGraph
+    from hsitool.causal.predict import PredictionResult
+
+__all__ = ["FORMATS", "PipelineResult", "register", "run_pipeline"]
+
+log = logging.getLogger(__name__)
+
+FORMATS: tuple[str, ...] = ("thor", "thor-magni", "atc", "csv", "mcap")
+AUTO_RATE_MAX_HZ = 10.0
+
+
+@dataclass
+class PipelineResult:
+    """Paths and results of one pipeline run."""
+
+    out_dir: Path
+    log: Path
+    features: Path
+    graph_dir: Path
+    predict_dir: Path
+    report: Path
+    graph: CausalGraph
+    prediction: PredictionResult
+    viz: Path | None = None
+    seconds: dict[str, float] = field(default_factory=dict)
+
+
+def _log_rate(log_path: Path) -> float | None:
+    """The log's sampling rate: the source frame rate, else the median per-agent step."""
+    import numpy as np
+    import pyarrow.compute as pc
+
+    from hsitool.ingest import read_metadata, read_tracks
+
+    rate = read_metadata(log_path).get("frame_rate_hz", "")
+    if rate:
+        return float(rate)
+    for batch in read_tracks(log_path, batch_rows=65_536):
+        t = batch.column("t").to_numpy()
+        ids = pc.dictionary_encode(batch.column("agent_id")).indices.to_numpy()
+        order = np.lexsort((t, ids))
+        same = ids[order][1:] == ids[order][:-1]
+        steps = np.diff(t[order])[same]
+        steps = steps[steps > 0]
+        return float(1.0 / np.median(steps)) if len(steps) else None
+    return None
+
+
+def _resolve_rate(rate: float | str | None, log_path: Path) -> float | None:
+    if rate != "auto":
+        return None if rate is None else float(rate)
+    source = _log_rate(log_path)
+    if source is not None and source > AUTO_RATE_MAX_HZ * 1.01:
+        log.info("rate auto: %.4g Hz log resampled to %g Hz", source, AUTO_RATE_MAX_HZ)
+        return AUTO_RATE_MAX_HZ
+    return None
+
+
+def _stage_viz(
+    log_path: Path,
+    out_dir: Path,
+    *,
+    features: Path,
+    graph_json: Path,
+    predictions: Path,
+    params: Mapping[str, Any],
+) -> Path | None:
+    """VIZ STAGE (placeholder, wired by the lead): write OUT_DIR/recording.rrd with
+    ``hsitool.viz.write_recording(log_path, out_dir / "recording.rrd", features=features,
+    graph=graph_json, predictions=predictions)`` and return its path. Does nothing yet."""
+    return None
+
+
+def run_pipeline(
+    src: str | Path,
+    out_dir: str | Path,
+    *,
+    fmt: str,
+    goals: str | Path | None = None,
+    scenario: str = "human-goal",
+    on_bad: str = "error",
+    goal_mode: str = "hindsight",
+    theta_wrap: str = "2pi",
+    risk: str = "paper",
+    rate: float | str | None = "auto",
+    subsample: str = "none",
+    variables: Sequence[str] | None = None,
+    test: str = "gpdc",
+    tau_max: int = 1,
+    alpha: float = 0.05,
+    pc_alpha: float = 0.05,
+    bootstrap: int = 0,
+    max_samples: int | None = 500,
+    skip_bad_agents: bool = True,
+    train_fraction: float = 0.7,
+    horizon: int = 1,
+    max_train: int | None = 1000,
+    gp: str = "exact",
+    seed: int = 0,
+    ingest_options: Mapping[str, Any] | None = None,
+    features_options: Mapping[str, Any] | None = None,
+) -> PipelineResult:
+    """Run every stage on one raw log (or MCAP) and write all artefacts under ``out_dir``.
+
+    ``goals``: for raw formats, a goals CSV or built-in set stored in the log by ingest; for an
+    MCAP input, a goals CSV used by the features stage (else the log's own goals).
+    ``rate``: ``"auto"`` resamples logs faster than 10 Hz to 10 Hz, None keeps the log's rate.
+    """
+    from hsitool.causal import run_discover, run_predict
+    from hsitool.errors import HsiError
+    from hsitool.features import compute_features
+
+    if fmt not in FORMATS:
+        raise HsiError(f"unknown format {fmt!r} (choose from {', '.join(FORMATS)})")
+    src, out = Path(src), Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    seconds: dict[str, float] = {}
+    clock = time.perf_counter()
+
+    def lap(stage: str) -> None:
+        nonlocal clock
+        now = time.perf_counter()
+        seconds[stage] = round(now - clock, 2)
+        clock = now
+        log.info("pipeline: %s done in %.1f s", stage, seconds[stage])
+
+    log_path = out / "log.mcap"
+    ingest_line = _ingest(src, log_path, fmt, goals, on_bad, dict(ingest_options or {}))
+    lap("ingest")
+    resolved_rate = _resolve_rate(rate, log_path)
+    features = out / "features"
+    fsum = compute_features(
+        log_path,
+        features,
+        scenario=scenario,
+        goals=str(goals) if fmt == "mcap" and goals is not None else "log",
+        goal_mode=goal_mode,
+        theta_wrap=theta_wrap,
+        risk=risk,
+        rate=resolved_rate,
+        subsample=subsample,
+        **dict(features_options or {}),
+    )
+    lap("features")
+    graph_dir = out / "graph"
+    graph = run_discover(
+        features,
+        graph_dir,
+        variables=variables,
+        test=test,
+        tau_max=tau_max,
+        alpha=alpha,
+        pc_alpha=pc_alpha,
+        bootstrap=bootstrap,
+        max_samples=max_samples,
+        skip_bad_agents=skip_bad_agents,
+        seed=seed,
+    )
+    lap("discover")
+    predict_dir = out / "predict"
+    prediction = run_predict(
+        features,
+        graph_dir / "graph.json",
+        predict_dir,
+        train_fraction=train_fraction,
+        horizon=horizon,
+        max_train=max_train,
+        gp=gp,
+        seed=seed,
+    )
+    lap("predict")
+    params: dict[str, Any] = {
+        "src": str(src),
+        "format": fmt,
+        "goals": None if goals is None else str(goals),
+        "scenario": scenario,
+        "rate": rate,
+        "resolved_rate_hz": resolved_rate,
+        "subsample": subsample,
+        "test": test,
+        "tau_max": tau_max,
+        "alpha": alpha,
+        "pc_alpha": pc_alpha,
+        "bootstrap": bootstrap,
+        "max_samples": max_samples,
+        "train_fraction": train_fraction,
+        "horizon": horizon,
+        "max_train": max_train,
+        "gp": gp,
+        "seed": seed,
+    }
+    viz = _stage_viz(
+        log_path,
+        out,
+        features=features,
+        graph_json=graph_dir / "graph.json",
+        predictions=predict_dir,
+        params=params,
+    )
+    lap("viz")
+    report = out / "report.md"
+    _write_report(report, params, ingest_line, fsum.line(), graph, prediction, viz, seconds)
+    return PipelineResult(
+        out, log_path, features, graph_dir, predict_dir, report, graph, prediction, viz, seconds
+    )
+
+
+def _ingest(
+    src: Path, log_path: Path, fmt: str, goals: str | Path | None, on_bad: str, opts: dict[str, Any]
+) -> str:
+    if fmt == "mcap":
+        if src.resolve() != log_path.resolve():
+            from hsitool.atomic import atomic_path
+
+            with atomic_path(log_path) as tmp:
+                tmp.unlink()
+                try:
+                    os.link(src, tmp)
+                except OSError:
+                    shutil.copyfile(src, tmp)
+        return f"{src}: MCAP input, used as is"
+    from hsitool.ingest import convert
+
+    s = convert(src, log_path, fmt=fmt, goals=goals, on_bad=on_bad, **opts)
+    dropped = ", ".join(f"{k} {v}" for k, v in sorted(s.dropped.items())) or "none"
+    return (
+        f"{src} ({fmt}): {s.rows_read} rows read, {s.rows_written} written, {s.frames} frames, "
+        f"{s.agents} agents; dropped: {dropped}"
+    )
+
+
+def _write_report(
+    path: Path,
+    params: Mapping[str, Any],
+    ingest_line: str,
+    features_line: str,
+    graph: CausalGraph,
+    prediction: PredictionResult,
+    viz: Path | None,
+    seconds: Mapping[str, float],
+) -> None:
+    from hsitool.atomic import atomic_write_text
+    from hsitool.causal.report import trace_name
+
+    table = _table_lines((path.parent / "predict" / "metrics.md").read_text())
+    links = "\n".join(
+        f"- {x.source}(t-{x.lag}) -> {x.target}(t): strength {x.strength:.3f}, "
+        f"p {x.p_value:.3g}" + ("" if x.confidence is None else f", confidence {x.confidence:.2f}")
+        for x in graph.links
+    )
+    data = graph.params.get("data", {})
+    lines = [
+        f"# hsitool pipeline report: {Path(str(params['src'])).name}",
+        "",
+        f"Scenario **{params['scenario']}**; variables {', '.join(graph.variables)}.",
+        "",
+        "## Stages",
+        "",
+        f"- ingest: {ingest_line} -> [log.mcap](log.mcap)",
+        f"- features: {features_line}",
+        f"- discover: PCMCI `{graph.test}`, lag {graph.tau_min}..{graph.tau_max}, alpha "
+        f"{graph.alpha}, on {data.get('n_samples')} samples in {data.get('n_series')} series "
+        f"([graph.json](graph/graph.json), [summary](graph/graph.md))",
+        f"- predict: GPR `{prediction.params['gp']}`, split {prediction.split['train_fraction']} "
+        f"per series, horizon {prediction.split['horizon']} ([metrics.json](predict/metrics.json))",
+        f"- viz: {f'[{viz.name}]({viz.name})' if viz else 'not run'}",
+        "",
+        "## Causal graph",
+        "",
+        "![causal graph](graph/graph.png)",
+        "",
+        links or "No significant cross links.",
+        "",
+        "Auto-links: "
+        + (", ".join(f"{k} ({a.strength:.3f})" for k, a in graph.autodependency.items()) or "none"),
+        "",
+        "## Prediction (mean NMAE, as in the paper's Table 1)",
+        "",
+        *table,
+        "",
+        "![NMAE](predict/nmae.png)",
+        "",
+        *[f"![{v}](predict/{trace_name(v)})" for v in prediction.variables],
+        "",
+    ]
+    if prediction.notes:
+        lines += ["Notes:", "", *[f"- {n}" for n in prediction.notes], ""]
+    lines += [
+        "## Parameters",
+        "",
+        "```json",
+        json.dumps(dict(params), indent=2),
+        "```",
+        "",
+        "Stage times [s]: " + ", ".join(f"{k} {v:g}" for k, v in seconds.items()),
+        "",
+    ]
+    atomic_write_text(path, "\n".join(lines))
+
+
+def _table_lines(metrics_md: str) -> list[str]:
+    """The first markdown table (the NMAE table) of metrics.md."""
+    out: list[str] = []
+    for line in metrics_md.splitlines():
+        if line.startswith("|"):
+            out.append(line)
+        elif out:
+            break
+    return out
+
+
+def pipeline_cmd(
+    src: Annotated[Path, typer.Argument(help="Raw log (THÖR, THÖR-MAGNI, ATC, CSV) or MCAP.")],
+    fmt: Annotated[str, typer.Option("--format", "-f", help="thor|thor-magni|atc|csv|mcap.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Output folder OUT_DIR.")],
+    goals: Annotated[
+        str | None, typer.Option("--goals", help="Goals CSV (id,x,y,radius) or built-in set.")
+    ] = None,
+    scenario: Annotated[
+        str, typer.Option("--scenario", help="human-goal | moving-obstacles.")
+    ] = "human-goal",
+    rate: Annotated[
+        str, typer.Option("--rate", help="Resampling rate [Hz], 'auto' (<= 10 Hz) or 'log'.")
+    ] = "auto",
+    subsample: Annotated[
+        str, typer.Option("--subsample", help="Features subsampling, e.g. static:10.")
+    ] = "none",
+    test: Annotated[
+        str, typer.Option("--test", help="gpdc | gpdc-fast | parcorr | cmiknn.")
+    ] = "gpdc",
+    max_samples: Annotated[
+        int, typer.Option("--max-samples", help="Samples for discovery (0 = all).")
+    ] = 500,
+    bootstrap: Annotated[int, typer.Option("--bootstrap", help="Bootstrap resamples.")] = 0,
+    train_fraction: Annotated[
+        float, typer.Option("--train-fraction", help="Training share of each series.")
+    ] = 0.7,
+    horizon: Annotated[int, typer.Option("--horizon", help="Prediction steps ahead.")] = 1,
+    max_train: Annotated[
+        int, typer.Option("--max-train", help="GPR training samples (0 = all).")
+    ] = 1000,
+    gp: Annotated[str, typer.Option("--gp", help="exact | fast.")] = "exact",
+    seed: Annotated[int, typer.Option("--seed", help="Random seed.")] = 0,
+) -> None:
+    """Run ingest -> features -> discover -> predict on one log and write report.md.
+
+    Example: hsitool pipeline sample_logs/human_goal_thor.tsv --format thor -o out/
+    """
+    from hsitool.errors import HsiError
+
+    try:
+        rate_value: float | str | None = (
+            "auto" if rate == "auto" else None if rate == "log" else float(rate)
+        )
+    except ValueError as err:
+        raise HsiError(f"--rate {rate!r}: a number, 'auto' or 'log'") from err
+    result = run_pipeline(
+        src,
+        out,
+        fmt=fmt,
+        goals=goals,
+        scenario=scenario,
+        rate=rate_value,
+        subsample=subsample,
+        test=test,
+        max_samples=max_samples or None,
+        bootstrap=bootstrap,
+        train_fraction=train_fraction,
+        horizon=horizon,
+        max_train=max_train or None,
+        gp=gp,
+        seed=seed,
+    )
+    m = result.prediction.mean
+    typer.echo(
+        f"{result.report}: {len(result.graph.links)} links; mean NMAE causal "
+        f"{m['causal']:.4f}, non-causal {m['non_causal']:.4f}"
+    )
 
 
 def register(app: typer.Typer) -> None:
     """Add the ``pipeline`` command."""
+    app.command("pipeline")(pipeline_cmd)

@@ -216,6 +216,8 @@ def _agent_problem(
     longest: Mapping[str, int],
     check_constant: bool,
 ) -> str | None:
+    if not series and not longest.get(agent_id):
+        return f"agent '{agent_id}': no sample with all of {', '.join(variables)} defined"
     if not series:
         return (
             f"agent '{agent_id}': no contiguous series of at least {min_length} samples "
