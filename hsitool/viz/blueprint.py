@@ -35,6 +35,12 @@ class Layout:
     nmae: bool = False
 
 
+def _whole(rrb: Any) -> Any:
+    """A time range from the start to the end of the timeline."""
+    edge = rrb.TimeRangeBoundary.infinite()
+    return rrb.TimeRange(start=edge, end=edge)
+
+
 def _series_views(rrb: Any, lay: Layout) -> list[Any]:
     views = []
     for var in lay.series_vars:
@@ -45,6 +51,7 @@ def _series_views(rrb: Any, lay: Layout) -> list[Any]:
                 contents=contents or [f"+ $origin/**/{var}"],
                 name=var,
                 plot_legend=rrb.PlotLegend(visible=len(lay.series_agents) > 1),
+                axis_x=rrb.TimeAxis(view_range=_whole(rrb)),  # the whole recording
             )
         )
     return views
