@@ -61,12 +61,16 @@ def id_part(text: str) -> str:
 
 
 def namespaced_ids(dataset: str, run: str, names: pa.Array | pa.ChunkedArray) -> pa.Array:
-    """``<dataset>/<run>/<name>`` for every name, as a dictionary array (ids repeat a lot)."""
+    """``<dataset>/<run>/<name>`` for every name, as a dictionary array (ids repeat a lot).
+
+    Slashes inside a name become ``_`` so an id always has exactly three parts.
+    """
     prefix = f"{id_part(dataset)}/{id_part(run)}/"
     if isinstance(names, pa.ChunkedArray):
         names = names.combine_chunks()
     enc = names if pa.types.is_dictionary(names.type) else pc.dictionary_encode(names)
-    values = pc.binary_join_element_wise(prefix, pc.cast(enc.dictionary, pa.string()), "")
+    names_part = pc.replace_substring(pc.cast(enc.dictionary, pa.string()), "/", "_")
+    values = pc.binary_join_element_wise(prefix, names_part, "")
     return pa.DictionaryArray.from_arrays(enc.indices, values)
 
 

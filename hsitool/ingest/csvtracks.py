@@ -206,6 +206,7 @@ def convert_csv(
                 on_bad=ctx.on_bad,
                 block_bytes=ctx.block_bytes,
                 advance=ctx.advance,
+                quoting=delim != WHITESPACE,
             )
             for block in blocks_with_bad(blocks, writer):
                 table = block.table

@@ -110,8 +110,7 @@ def _diagnose(
     numeric = [
         (i, n)
         for i, n in enumerate(names)
-        if (n in types and pa.types.is_floating(types[n]))
-        or (n in types and pa.types.is_integer(types[n]))
+        if n in types and (pa.types.is_floating(types[n]) or pa.types.is_integer(types[n]))
     ]
     for i, data in enumerate(raw.split(b"\n")):
         text = data.rstrip(b"\r")
@@ -154,17 +153,19 @@ def iter_blocks(
     on_bad: str,
     block_bytes: int = DEFAULT_BLOCK_BYTES,
     advance: Callable[[int], None] | None = None,
+    quoting: bool = False,
 ) -> Iterator[Block]:
     """Parse ``path`` from byte ``start_offset`` (= line ``first_line``) in bounded blocks.
 
     ``names`` are all columns of a line in order, ``include`` those to keep, ``types`` their
     Arrow types; ``delimiter`` is one character or ``"whitespace"`` (runs of blanks, leading and
-    trailing blanks ignored, as in ETH/UCY ``obsmat.txt``).
+    trailing blanks ignored, as in ETH/UCY ``obsmat.txt``); ``quoting`` honours ``"`` quotes
+    (off for the numeric raw formats, which is faster).
     """
     whitespace = delimiter == WHITESPACE
     delim = "," if whitespace else delimiter
     read_opts = pcsv.ReadOptions(column_names=list(names), use_threads=True)
-    parse_opts = pcsv.ParseOptions(delimiter=delim, quote_char=False)
+    parse_opts = pcsv.ParseOptions(delimiter=delim, quote_char='"' if quoting else False)
     conv_opts = pcsv.ConvertOptions(
         column_types={k: v for k, v in types.items() if k in include},
         include_columns=list(include),

@@ -269,3 +269,11 @@ def test_thor_tsv_with_trailing_tabs(tmp_path: Path) -> None:
     out = tmp_path / "run.mcap"
     convert(src, out, fmt="thor")
     assert_matches(tracks(out), exp)
+
+
+def test_csv_quoted_fields(tmp_path: Path) -> None:
+    src = tmp_path / "q.csv"
+    src.write_text('"t","name","x","y"\n0.5,"Smith, J",1,2\n0.5,"Doe",3,4\n')
+    out = tmp_path / "q.mcap"
+    convert(src, out, fmt="csv", time="t", id="name", x="x", y="y", run="r")
+    assert tracks(out)["agent_id"].to_pylist() == ["csv/r/Doe", "csv/r/Smith, J"]
