@@ -155,9 +155,9 @@ def _layout(stride: int, fields: tuple[tuple[str, int, int], ...]) -> np.dtype[A
 
 @functools.cache
 def _standard_prefix() -> bytes:
-    from hsitool.ingest.writer import _pointcloud_template
+    from hsitool.ingest.schema import pointcloud_template
 
-    return _pointcloud_template()[1]
+    return pointcloud_template()[1]
 
 
 def _points_bytes(data: bytes) -> tuple[int, bytes]:

@@ -34,7 +34,10 @@ __all__ = [
     "TRACKS_TOPIC",
     "TRACK_SCHEMA",
     "custom_messages",
+    "pointcloud_template",
     "seconds_to_ns",
+    "varint",
+    "varint_cached",
 ]
 
 SCHEMA_VERSION = "1"
@@ -163,3 +166,37 @@ def file_descriptor_set(message_class: Any) -> bytes:
 
     visit(message_class.DESCRIPTOR.file)
     return bytes(fds.SerializeToString())
+
+
+def varint(value: int) -> bytes:
+    """Protobuf base-128 varint of a non-negative integer."""
+    out = bytearray()
+    while True:
+        byte = value & 0x7F
+        value >>= 7
+        if value:
+            out.append(byte | 0x80)
+        else:
+            out.append(byte)
+            return bytes(out)
+
+
+varint_cached = functools.lru_cache(maxsize=1 << 16)(varint)
+
+
+@functools.cache
+def pointcloud_template() -> tuple[Any, bytes]:
+    """(PointCloud class, serialized fixed part of every /tracks message: frame, pose, layout)."""
+    from foxglove_schemas_protobuf.PackedElementField_pb2 import PackedElementField
+    from foxglove_schemas_protobuf.PointCloud_pb2 import PointCloud
+
+    f64, u32 = PackedElementField.FLOAT64, PackedElementField.UINT32
+    layout: Any = POINT_DTYPE.fields
+    fields = [
+        PackedElementField(name=name, offset=layout[name][1], type=u32 if name == "agent" else f64)
+        for name in POINT_DTYPE.names or ()
+    ]
+    msg = PointCloud(frame_id=FRAME_ID, point_stride=POINT_DTYPE.itemsize, fields=fields)
+    msg.pose.orientation.w = 1.0
+    # field numbers of foxglove.PointCloud: timestamp = 1, data = 6 (checked in tests)
+    return PointCloud, msg.SerializeToString()

@@ -9,14 +9,12 @@ leaves nothing at the output path.
 
 from __future__ import annotations
 
-import functools
 import logging
 import os
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
-from typing import Any
 
 import numpy as np
 import pyarrow as pa
@@ -26,7 +24,6 @@ from hsitool.errors import IngestError
 from hsitool.ingest.schema import (
     AGENT_KINDS,
     AGENTS_TOPIC,
-    FRAME_ID,
     GOALS_TOPIC,
     METADATA_NAME,
     OBSTACLES_TOPIC,
@@ -35,7 +32,10 @@ from hsitool.ingest.schema import (
     TRACKS_TOPIC,
     custom_messages,
     file_descriptor_set,
+    pointcloud_template,
     seconds_to_ns,
+    varint,
+    varint_cached,
 )
 
 __all__ = ["Obstacle", "SourceInfo", "TrackWriter", "WriteSummary"]
@@ -84,37 +84,6 @@ class WriteSummary:
         return sum(self.dropped.values())
 
 
-def _varint(value: int) -> bytes:
-    out = bytearray()
-    while True:
-        byte = value & 0x7F
-        value >>= 7
-        if value:
-            out.append(byte | 0x80)
-        else:
-            out.append(byte)
-            return bytes(out)
-
-
-_varint_cached = functools.lru_cache(maxsize=1 << 16)(_varint)
-
-
-def _pointcloud_template() -> tuple[Any, bytes]:
-    from foxglove_schemas_protobuf.PackedElementField_pb2 import PackedElementField
-    from foxglove_schemas_protobuf.PointCloud_pb2 import PointCloud
-
-    f64, u32 = PackedElementField.FLOAT64, PackedElementField.UINT32
-    layout: Any = POINT_DTYPE.fields
-    fields = [
-        PackedElementField(name=name, offset=layout[name][1], type=u32 if name == "agent" else f64)
-        for name in POINT_DTYPE.names or ()
-    ]
-    msg = PointCloud(frame_id=FRAME_ID, point_stride=POINT_DTYPE.itemsize, fields=fields)
-    msg.pose.orientation.w = 1.0
-    # field numbers of foxglove.PointCloud: timestamp = 1, data = 6 (checked in tests)
-    return PointCloud, msg.SerializeToString()
-
-
 class TrackWriter:
     """Write a common-schema MCAP log from time-ordered Arrow batches.
 
@@ -149,7 +118,7 @@ class TrackWriter:
             profile="",
             library=f"hsitool {__version__}",
         )
-        pc_class, self._template = _pointcloud_template()
+        pc_class, self._template = pointcloud_template()
         msgs = custom_messages()
         self._agent_cls = msgs["AgentInfo"]
         ch: dict[str, int] = {}
@@ -338,7 +307,7 @@ class TrackWriter:
         if len(sec_cache) > 200_000:
             sec_cache.clear()
         join = b"".join
-        vlen = _varint_cached
+        vlen = varint_cached
         agents_chan = self._ch[AGENTS_TOPIC]
         next_agent = 0
         for stamp, s0, s1 in zip(ns.tolist(), starts.tolist(), ends.tolist(), strict=True):
@@ -349,11 +318,11 @@ class TrackWriter:
             sec, nsec = divmod(stamp, 1_000_000_000)
             ts = sec_cache.get(sec)
             if ts is None:
-                ts = sec_cache[sec] = b"\x08" + _varint(sec)
+                ts = sec_cache[sec] = b"\x08" + varint(sec)
             if nsec:
                 nv = nsec_cache.get(nsec)
                 if nv is None:
-                    nv = nsec_cache[nsec] = b"\x10" + _varint(nsec)
+                    nv = nsec_cache[nsec] = b"\x10" + varint(nsec)
                 ts = ts + nv
             data = raw[s0 * stride : s1 * stride]
             add(
