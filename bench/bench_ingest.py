@@ -104,8 +104,10 @@ def main() -> None:
     args = ap.parse_args()
     work = args.dir or Path(tempfile.mkdtemp(prefix="bench_ingest."))
     work.mkdir(parents=True, exist_ok=True)
-    print(f"python {sys.version.split()[0]}, pyarrow {pa.__version__}, {os.cpu_count()} CPUs, "
-          f"load {os.getloadavg()[0]:.1f}")
+    print(
+        f"python {sys.version.split()[0]}, pyarrow {pa.__version__}, {os.cpu_count()} CPUs, "
+        f"load {os.getloadavg()[0]:.1f}"
+    )
     header = (
         f"{'rows':>10} {'MB':>6} | {'tool':<22} {'wall s':>7} {'cpu s':>6} {'rows/s':>10} "
         f"{'RSS MiB':>8} {'out MB':>7}"
@@ -118,21 +120,33 @@ def main() -> None:
         size_mb = src.stat().st_size / 1e6
         mcap_out, pq_out = work / "out.mcap", work / "out.parquet"
         ours = run_child(
-            [sys.executable, "-m", "hsitool", "--quiet", "ingest", "atc", str(src), "-o",
-             str(mcap_out)]
+            [
+                sys.executable,
+                "-m",
+                "hsitool",
+                "--quiet",
+                "ingest",
+                "atc",
+                str(src),
+                "-o",
+                str(mcap_out),
+            ]
         )
         base = run_child([sys.executable, "-c", BASELINE, str(src), str(pq_out)])
         for name, res, out in (
             ("pyarrow csv->parquet", base, pq_out),
             ("hsitool ingest atc", ours, mcap_out),
         ):
+            out_mb = out.stat().st_size / 1e6
             print(
                 f"{rows:>10} {size_mb:>6.0f} | {name:<22} {res['wall']:>7.2f} {res['cpu']:>6.2f} "
-                f"{rows / res['wall']:>10,.0f} {res['rss_mib']:>8.0f} {out.stat().st_size / 1e6:>7.1f}"
+                f"{rows / res['wall']:>10,.0f} {res['rss_mib']:>8.0f} {out_mb:>7.1f}"
             )
+        wall_ratio = base["wall"] / ours["wall"]
+        cpu_ratio = base["cpu"] / ours["cpu"]
         print(
-            f"{'':>10} {'':>6} | ratio ours/pyarrow throughput: wall {base['wall'] / ours['wall']:.2f}x,"
-            f" cpu {base['cpu'] / ours['cpu']:.2f}x (goal >= 0.5x)"
+            f"{'':>10} {'':>6} | ratio ours/pyarrow throughput: wall {wall_ratio:.2f}x, "
+            f"cpu {cpu_ratio:.2f}x (goal >= 0.5x)"
         )
         for p in (src, mcap_out, pq_out):
             p.unlink(missing_ok=True)

@@ -99,8 +99,14 @@ def per_sample(table: pa.Table, path: Path, library_writer: bool) -> tuple[float
         for i in range(table.num_rows):
             stamp = round(float(cols["t"][i]) * 1e6) * 1000
             data = cls(
-                t=cols["t"][i], id=cols["agent_id"][i], x=cols["x"][i], y=cols["y"][i],
-                z=cols["z"][i], vx=cols["vx"][i], vy=cols["vy"][i], heading=cols["heading"][i],
+                t=cols["t"][i],
+                id=cols["agent_id"][i],
+                x=cols["x"][i],
+                y=cols["y"][i],
+                z=cols["z"][i],
+                vx=cols["vx"][i],
+                vy=cols["vy"][i],
+                heading=cols["heading"][i],
             ).SerializeToString()
             if library_writer:
                 w.add_message(ch, log_time=stamp, data=data, publish_time=stamp)
@@ -130,12 +136,14 @@ def main() -> None:
     p = work / "step.mcap"
     rows.append(("per-step PointCloud (schema v1)", *per_step(table, p), p.stat().st_size))
     p = work / "sample.mcap"
-    rows.append(("per-sample protobuf, chunk writer", *per_sample(table, p, False),
-                 p.stat().st_size))
+    rows.append(
+        ("per-sample protobuf, chunk writer", *per_sample(table, p, False), p.stat().st_size)
+    )
     if not args.skip_library:
         p = work / "sample_lib.mcap"
-        rows.append(("per-sample protobuf, mcap Writer", *per_sample(table, p, True),
-                     p.stat().st_size))
+        rows.append(
+            ("per-sample protobuf, mcap Writer", *per_sample(table, p, True), p.stat().st_size)
+        )
     print(f"{table.num_rows:,} agent-states, zstd")
     print(f"{'layout':<36} {'write s':>8} {'read s':>8} {'MB':>7}")
     for name, w, r, size in rows:
