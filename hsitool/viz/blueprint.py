@@ -9,6 +9,7 @@ Layout (views only for what the recording holds)::
     |  cones, obstacles    +-------------+-------------+--------------+
     |                      | causal      | prediction  | links / NMAE |
     |                      | graph       | per variable| (text tabs)  |
+    |                      |             |             | log info     |
     +----------------------+-------------+-------------+--------------+
 """
 
@@ -33,6 +34,7 @@ class Layout:
     prediction_vars: list[str] = field(default_factory=list)
     prediction_agent: str | None = None
     nmae: bool = False
+    info: bool = True
 
 
 def _whole(rrb: Any) -> Any:
@@ -94,6 +96,8 @@ def build_blueprint(lay: Layout) -> Any:
         texts.append(rrb.TextDocumentView(origin="causal/links", name="Links"))
     if lay.nmae:
         texts.append(rrb.TextDocumentView(origin="prediction/nmae", name="NMAE"))
+    if texts and lay.info:
+        texts.insert(0, rrb.TextDocumentView(origin="log/info", name="Log"))
     if texts:
         bottom.append(rrb.Tabs(*texts, active_tab=len(texts) - 1) if len(texts) > 1 else texts[0])
     if bottom:

@@ -264,7 +264,7 @@ def record(rec: Any, inputs: RecordingInputs, *, batch_rows: int = 65_536) -> Re
     trace_rows = 0
     if inputs.predictions is not None:
         trace_rows = log_predictions(rec, axis, inputs.predictions)
-    return RecordingSummary(
+    summary = RecordingSummary(
         path=None,
         track_rows=world.rows,
         agents=len(world.states),
@@ -272,6 +272,42 @@ def record(rec: Any, inputs: RecordingInputs, *, batch_rows: int = 65_536) -> Re
         feature_rows=feature_rows,
         trace_rows=trace_rows,
         focus=inputs.focus,
+    )
+    log_info(rec, inputs, summary)
+    return summary
+
+
+def info_markdown(inputs: RecordingInputs, summary: RecordingSummary) -> str:
+    """The log's metadata record and what the recording holds, as markdown."""
+    out = [f"# {inputs.log.name}", "", "| | |", "|---|---|"]
+    out += [f"| {k} | {v} |" for k, v in inputs.metadata.items() if v != ""]
+    out += [
+        "",
+        "| recorded | |",
+        "|---|---|",
+        f"| track rows | {summary.track_rows} |",
+        f"| agents | {summary.agents} |",
+        f"| frames | {summary.frames} |",
+        f"| feature rows | {sum(summary.feature_rows.values())} |",
+        f"| trace rows | {summary.trace_rows} |",
+        f"| selected agent | {summary.focus or '-'} |",
+    ]
+    if inputs.agents:
+        out.append(f"| agents option | {', '.join(inputs.agents)} |")
+    if inputs.start is not None or inputs.end is not None:
+        out.append(f"| span [s] | {inputs.start} .. {inputs.end} |")
+    return "\n".join(out) + "\n"
+
+
+def log_info(rec: Any, inputs: RecordingInputs, summary: RecordingSummary) -> None:
+    """``log/info``: a static text document about the source log and the recording."""
+    import rerun as rr
+
+    rec.log(
+        "log/info",
+        rr.TextDocument(info_markdown(inputs, summary), media_type=rr.MediaType.MARKDOWN),
+        static=True,
+        strict=True,
     )
 
 

@@ -167,6 +167,9 @@ def test_graph_and_tables(full: tuple[Path, dict]) -> None:
     assert "| v | d_g | 1 | 0.61 |" in links and "pc_alpha" in links
     nmae = ents[path("prediction", "nmae")].static_value("TextDocument:text")[0]
     assert "| d_g | v | 0.011 | 0.022 |" in nmae
+    info = ents[path("log", "info")].static_value("TextDocument:text")[0]
+    assert "| dataset | synthetic |" in info and "| agents | 3 |" in info
+    assert "| selected agent | p:7 |" in info
 
 
 def test_prediction_traces(full: tuple[Path, dict], bundle: Bundle) -> None:
@@ -189,6 +192,7 @@ def test_default_blueprint_in_the_file(full: tuple[Path, dict]) -> None:
     assert views["Causal graph"][:2] == ("Graph", "causal/graph")
     assert views["Links"][:2] == ("TextDocument", "causal/links")
     assert views["NMAE"][:2] == ("TextDocument", "prediction/nmae")
+    assert views["Log"][:2] == ("TextDocument", "log/info")
     for var in ("theta_g", "d_g", "v", "risk"):
         kind, origin, contents = views[var]
         assert (kind, origin) == ("TimeSeries", "series")
