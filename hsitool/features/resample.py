@@ -199,16 +199,26 @@ class Resampler:
         total = int(count.sum())
         out = np.empty(total, self.dtype)
         out[...] = self._blank
-        rep = np.repeat(np.arange(len(iv)), count)
-        offs = np.cumsum(count) - count
-        k = kl[rep] + (np.arange(total) - offs[rep])
-        span = (t2 - t1)[rep]
-        frac = np.clip((k * self.dt - t1[rep]) / np.where(span > 0, span, 1.0), 0.0, 1.0)
-        end = iv[rep]
-        a, b = vals[end - 1], vals[end]
-        pos = a[:, :2] + frac[:, None] * (b[:, :2] - a[:, :2])
+        span_iv = t2 - t1
+        if np.all(count == 1) and np.all(np.abs(kh - kf2) < 1e-6):
+            # already on the grid (the usual case at the source rate): one sample per interval,
+            # at its end observation; no interpolation needed (same result as below)
+            end, k, span = iv, kh, span_iv
+            a, b = vals[end - 1], vals[end]
+            pos, src = b[:, :2], b[:, 2:]
+        else:
+            rep = np.repeat(np.arange(len(iv)), count)
+            offs = np.cumsum(count) - count
+            k = kl[rep] + (np.arange(total) - offs[rep])
+            end = iv[rep]
+            span = span_iv[rep]
+            frac = np.clip((k * self.dt - all_t[end - 1]) / np.where(span > 0, span, 1.0), 0.0, 1.0)
+            frac[np.abs(k - kf2[rep]) < 1e-6] = 1.0  # on an observation: take it exactly
+            a, b = vals[end - 1], vals[end]
+            at_end = (frac >= 1.0)[:, None]
+            pos = np.where(at_end, b[:, :2], a[:, :2] + frac[:, None] * (b[:, :2] - a[:, :2]))
+            src = np.where(at_end, b[:, 2:], a[:, 2:] + frac[:, None] * (b[:, 2:] - a[:, 2:]))
         slope = (b[:, :2] - a[:, :2]) / np.where(span > 0, span, np.inf)[:, None]
-        src = a[:, 2:] + frac[:, None] * (b[:, 2:] - a[:, 2:])
         scode = all_code[end]
         use_src = self.use_source[scode] & np.isfinite(src).all(axis=1)
         vel = np.where(use_src[:, None], src, slope)

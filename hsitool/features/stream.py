@@ -160,8 +160,12 @@ class FeatureStream:
             self.resampler.set_source_mode(uniq[new], src)
             self.seen[uniq[new]] = True
         samples = self.resampler.push(code, cols["t"], cols["x"], cols["y"], cols["vx"], cols["vy"])
-        pool = np.concatenate([self.pool, samples]) if len(self.pool) else samples
         t_read = float(cols["t"][-1])
+        if self.cross is None:  # no cross-agent step: samples need not wait for their time step
+            self._finalise(samples)
+            self._flush(t_read)
+            return
+        pool = np.concatenate([self.pool, samples]) if len(self.pool) else samples
         rel = t_read - (self.resampler.origin or 0.0)
         k_final = math.floor((rel - self.resampler.max_gap) / self.resampler.dt - 1e-6)
         is_final = pool["k"] <= k_final
@@ -176,7 +180,9 @@ class FeatureStream:
             return
         if self.cross is not None:
             self.cross(final, self.agents.eligible)
-        final = final[self.agents.selected[final["code"]]]
+        keep = self.agents.selected[final["code"]]
+        if not keep.all():
+            final = final[keep]
         if len(final):
             self.waiting.append(final)
 
