@@ -122,7 +122,10 @@ class WorldLogger:
         first = self.axis.add_frames(uniq)
         if self.frame_dt is None and len(uniq) > 1:
             self.frame_dt = float(np.median(np.diff(uniq)))
-        samples = first + np.searchsorted(uniq, t)
+        new_step = np.empty(len(t), dtype=np.int64)
+        new_step[0] = 0
+        np.greater(t[1:], t[:-1], out=new_step[1:], casting="unsafe")
+        samples = first + np.cumsum(new_step)
         ids = batch.column("agent_id")
         keys = pc.dictionary_encode(ids)
         codes = keys.indices.to_numpy(zero_copy_only=False)
@@ -224,11 +227,17 @@ class WorldLogger:
                 self._close_piece(state)
                 state.pieces.append([])
                 state.cum, state.bucket, state.last_xy = 0.0, -1.0, None
-            prev = part[:1] if state.last_xy is None else state.last_xy[None, :]
-            steps = np.hypot(*(np.diff(np.vstack([prev, part]), axis=0).T))
-            cum = state.cum + np.cumsum(steps)
-            bucket = np.floor(cum / self.spacing)
-            keep = np.diff(np.r_[state.bucket, bucket]) != 0
+            prev = part[0] if state.last_xy is None else state.last_xy
+            d = np.empty_like(part)
+            d[0] = part[0] - prev
+            np.subtract(part[1:], part[:-1], out=d[1:])
+            steps = np.sqrt(np.einsum("ij,ij->i", d, d))
+            cum = np.cumsum(steps)
+            cum += state.cum
+            bucket = np.floor(cum * (1.0 / self.spacing))
+            keep = np.empty(len(bucket), dtype=bool)
+            keep[0] = bucket[0] != state.bucket
+            np.not_equal(bucket[1:], bucket[:-1], out=keep[1:])
             if keep.any():
                 state.pieces[-1].append(part[keep])
             state.cum, state.bucket = float(cum[-1]), float(bucket[-1])
