@@ -146,6 +146,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--exact-max", type=int, default=None)
     ap.add_argument("--n-inducing", type=int, default=None)
     ap.add_argument(
+        "--warm-null",
+        action="store_true",
+        help="keep FastGPDC's per-process null-distribution cache between runs",
+    )
+    ap.add_argument(
         "--ref-cache",
         type=Path,
         default=None,
@@ -153,7 +158,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = ap.parse_args(argv)
 
-    from hsitool.causal.fastgpdc import FastGPDC
+    from hsitool.causal.fastgpdc import FastGPDC, clear_null_cache
 
     opts = {
         k: v
@@ -185,6 +190,8 @@ def main(argv: list[str] | None = None) -> int:
                     data, _ = sim_series(t, seed)
                     multiple = True
                     n_rows = sum(a.shape[0] for a in data.values())
+                if not args.warm_null:
+                    clear_null_cache()  # measure cold runs: the null is recomputed every run
                 fast = FastGPDC(**opts)
                 ours, t_ours, p_ours = run_pcmci(data, fast, multiple)
                 line = f"{kind} T={n_rows} seed={seed}: fast {t_ours:8.2f} s {fmt(ours)}"

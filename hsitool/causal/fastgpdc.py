@@ -28,12 +28,14 @@ from __future__ import annotations
 import hashlib
 import logging
 from collections import OrderedDict
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 from tigramite.independence_tests.independence_tests_base import CondIndTest
 
+from hsitool.atomic import atomic_path
 from hsitool.causal._fast_dcor import distance_correlation_rows, trafo2uniform
 from hsitool.causal._fast_gp import (
     GPHyper,
@@ -44,7 +46,7 @@ from hsitool.causal._fast_gp import (
     subsample_index,
 )
 
-__all__ = ["FastGPDC", "gp_residuals"]
+__all__ = ["FastGPDC", "clear_null_cache", "gp_residuals"]
 
 log = logging.getLogger(__name__)
 
@@ -55,13 +57,18 @@ _NULL_CACHE_MAX = 32
 _RESID_CACHE_MAX = 512
 
 
+def clear_null_cache() -> None:
+    """Forget the null distributions cached in this process (benchmarks measure cold runs)."""
+    _NULL_CACHE.clear()
+
+
 def gp_residuals(
     z: FloatArray,
     y: FloatArray,
     *,
     n_hyper: int = 300,
     exact_max: int = 1000,
-    n_inducing: int = 500,
+    n_inducing: int = 300,
     seed: int = 0,
 ) -> tuple[FloatArray, GPHyper]:
     """Residuals ``y - E[f(z)]`` of a GP regression with kernel ``RBF + White``.
@@ -102,6 +109,9 @@ class FastGPDC(CondIndTest):  # type: ignore[misc]
     n_inducing : inducing points of the Nyström mean beyond ``exact_max``.
     null_dist_filename : optional ``.npz`` of precomputed null distributions, as in tigramite
         (``generate_and_save_nulldists`` writes one).
+    null_cache_dir : optional folder where null distributions are stored, keyed by the random
+        state, sample size and ``sig_samples``; a later process with the same seed and sample
+        size loads instead of recomputing (the values are the same either way).
     **kwargs : passed to ``CondIndTest`` (``seed`` = 42, ``significance`` = 'analytic',
         ``sig_samples`` = 500, ``mask_type``, ``recycle_residuals``, ``verbosity``, ...). The
         seed drives both the null distribution (as in tigramite) and the subsamples.
@@ -116,8 +126,9 @@ class FastGPDC(CondIndTest):  # type: ignore[misc]
         self,
         n_hyper: int = 300,
         exact_max: int = 1000,
-        n_inducing: int = 500,
+        n_inducing: int = 300,
         null_dist_filename: str | None = None,
+        null_cache_dir: str | Path | None = None,
         **kwargs: Any,
     ) -> None:
         self._measure = "gp_dc"
@@ -132,6 +143,7 @@ class FastGPDC(CondIndTest):  # type: ignore[misc]
         CondIndTest.__init__(self, **kwargs)
         self.null_dists: dict[int, FloatArray] = {}
         self.null_dist_filename = null_dist_filename
+        self.null_cache_dir = Path(null_cache_dir) if null_cache_dir is not None else None
         if null_dist_filename is not None:
             self.null_dists, self.sig_samples = self._load_nulldist(null_dist_filename)
         self._resid_cache: OrderedDict[str, tuple[FloatArray, GPHyper]] = OrderedDict()
@@ -158,18 +170,29 @@ class FastGPDC(CondIndTest):  # type: ignore[misc]
         bitgen = self.random_state.bit_generator
         key = (hashlib.sha1(repr(bitgen.state).encode()).hexdigest(), int(df), n_samples)
         cached = _NULL_CACHE.get(key)
+        disk = None
+        if self.null_cache_dir is not None:
+            disk = self.null_cache_dir / f"gpdc_null_{key[0][:20]}_{df}_{n_samples}.npy"
+            if cached is None and disk.exists():
+                loaded = np.load(disk)
+                if loaded.shape == (n_samples,):
+                    cached = loaded
         if cached is not None and type(bitgen).__name__ == "PCG64":
             bitgen.advance(n_samples * 2 * int(df))  # one 64-bit draw per double
-            null = cached.copy()
+            null = np.array(cached, dtype=np.float64)
         else:
             draws = self.random_state.random((n_samples, 2, int(df)))
             # tigramite maps each draw to uniform marginals (its ranks); distance correlation
             # is invariant to affine maps, so integer ranks give the same statistic
             ranks = np.argsort(np.argsort(draws, axis=2), axis=2).astype(np.float64)
             null = np.sort(distance_correlation_rows(ranks[:, 0], ranks[:, 1]))
-            _NULL_CACHE[key] = null.copy()
-            while len(_NULL_CACHE) > _NULL_CACHE_MAX:
-                _NULL_CACHE.popitem(last=False)
+            if disk is not None:
+                disk.parent.mkdir(parents=True, exist_ok=True)
+                with atomic_path(disk) as tmp, open(tmp, "wb") as fh:
+                    np.save(fh, null)
+        _NULL_CACHE[key] = null.copy()
+        while len(_NULL_CACHE) > _NULL_CACHE_MAX:
+            _NULL_CACHE.popitem(last=False)
         if add_to_null_dists:
             self.null_dists[int(df)] = null
         return null

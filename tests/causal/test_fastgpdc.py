@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from tigramite import data_processing as pp
 from tigramite.pcmci import PCMCI
 
 from hsitool.causal._fast_dcor import distance_correlation, distance_correlation_rows
-from hsitool.causal.fastgpdc import FastGPDC, gp_residuals
+from hsitool.causal.fastgpdc import FastGPDC, clear_null_cache, gp_residuals
 
 
 def _scm(t: int, seed: int) -> np.ndarray:
@@ -100,12 +102,19 @@ def test_nystrom_residuals_close_to_exact() -> None:
     assert np.abs(exact - approx).max() < 0.05 * np.abs(exact).max()
 
 
-def test_null_distribution_cache_keeps_random_stream() -> None:
-    a, b = FastGPDC(seed=11), FastGPDC(seed=11)
+def test_null_distribution_cache_keeps_random_stream(tmp_path: Path) -> None:
+    a, b = FastGPDC(seed=11, null_cache_dir=tmp_path), FastGPDC(seed=11)
     null_a = a.generate_nulldist(150)
+    assert len(list(tmp_path.glob("gpdc_null_*_150_500.npy"))) == 1
     null_b = b.generate_nulldist(150)  # served from the process cache
     np.testing.assert_array_equal(null_a, null_b)
     assert a.random_state.random() == b.random_state.random()
+    clear_null_cache()
+    c = FastGPDC(seed=11, null_cache_dir=tmp_path)  # served from the disk cache
+    np.testing.assert_array_equal(c.generate_nulldist(150), null_a)
+    fresh = np.random.default_rng(11)
+    fresh.random((500, 2, 150))
+    assert c.random_state.random() == fresh.random()
 
 
 def test_pcmci_multiple_datasets_mode(gpdc_cls: type) -> None:
