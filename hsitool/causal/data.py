@@ -44,6 +44,15 @@ DEFAULT_VARIABLES: Mapping[str, tuple[str, ...]] = {
 }
 
 
+_WARN_AGENTS = 5
+_LIST_AGENTS = 20
+
+
+def _names(agents: Sequence[str], limit: int = 5) -> str:
+    shown = ", ".join(agents[:limit])
+    return shown + (f", ... ({len(agents) - limit} more)" if len(agents) > limit else "")
+
+
 @dataclass(frozen=True)
 class Series:
     """One contiguous series: ``values[k, i]`` is variable ``i`` at time ``t[k]``."""
@@ -82,7 +91,8 @@ class SeriesSet:
             "n_samples": self.n_samples,
             "n_agents": len(self.agents),
             "dropped": dict(sorted(self.dropped.items())),
-            "skipped_agents": list(self.skipped_agents),
+            "n_skipped_agents": len(self.skipped_agents),
+            "skipped_agents": self.skipped_agents[:_LIST_AGENTS],
         }
 
 
@@ -150,13 +160,15 @@ def build_series(
     standardise: bool = False,
     check_constant: bool = True,
     skip_bad_agents: bool = False,
+    warn: bool = True,
 ) -> SeriesSet:
     """Cut a features table (sorted by agent, segment, t) into contiguous finite series.
 
     Series shorter than ``min_length`` are dropped and counted. An agent left with no series, or
     with a variable that never changes over all its samples, is an error naming the agent (or,
-    with ``skip_bad_agents``, is left out with a warning). ``standardise`` z-scores each variable
-    with the mean and standard deviation pooled over all retained series.
+    with ``skip_bad_agents``, is left out with a warning, or quietly with ``warn=False``).
+    ``standardise`` z-scores each variable with the mean and standard deviation pooled over all
+    retained series.
     """
     missing = [v for v in variables if v not in table.column_names]
     if missing:
@@ -195,12 +207,17 @@ def build_series(
             continue
         if not skip_bad_agents:
             raise CausalError(f"{problem}; use --skip-bad-agents to leave such agents out")
-        log.warning("%s: agent left out", problem)
+        loud = warn and len(skipped) < _WARN_AGENTS
+        (log.warning if loud else log.debug)("%s: left out", problem)
         skipped.append(agent_id)
+    if warn and len(skipped) > _WARN_AGENTS:
+        log.warning(
+            "%d agents left out in all (%d not shown)", len(skipped), len(skipped) - _WARN_AGENTS
+        )
     if not kept:
         raise CausalError(
             f"no series of at least {min_length} samples in {len(per_agent)} agent(s)"
-            + (f" (left out: {', '.join(skipped)})" if skipped else "")
+            + (f" ({len(skipped)} agents left out: {_names(skipped)})" if skipped else "")
         )
     out = SeriesSet(list(variables), kept, dropped, skipped)
     if standardise:

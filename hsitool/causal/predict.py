@@ -185,7 +185,7 @@ def predict(
     else:
         table = load_table(data, names, agents=agent_list, only_kept=kept)
     series = build_series(
-        table, names, min_length=lags + 2, check_constant=False, skip_bad_agents=True
+        table, names, min_length=lags + 2, check_constant=False, skip_bad_agents=True, warn=False
     )
     sp = _split(series.series, lags, train_fraction, horizon)
     pick = _thin(len(sp.train_x), max_train, seed)
@@ -249,7 +249,7 @@ def predict(
         "n_train_used": len(x),
         "n_test": len(sp.test_y),
         "dropped": series.summary()["dropped"],
-        "skipped_agents": series.skipped_agents,
+        "n_skipped_agents": len(series.skipped_agents),
     }
     params = {
         "variables": names,

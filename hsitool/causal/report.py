@@ -43,7 +43,9 @@ def graph_markdown(graph: CausalGraph) -> str:
         f"from {data.get('n_agents', '?')} agent(s)"
         + (f"; dropped {data['dropped']}" if data.get("dropped") else "")
         + (
-            f"; agents left out: {', '.join(data['skipped_agents'])}"
+            f"; {data.get('n_skipped_agents', len(data['skipped_agents']))} agents left out "
+            f"({', '.join(data['skipped_agents'][:5])}"
+            f"{', ...' if len(data['skipped_agents']) > 5 else ''})"
             if data.get("skipped_agents")
             else ""
         )

@@ -1,0 +1,143 @@
+"""The one-command pipeline: every artefact under OUT_DIR, on simulator logs and the sample logs."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from hsitool.pipeline import run_pipeline
+
+ROOT = Path(__file__).resolve().parents[1]
+SAMPLES = ROOT / "sample_logs"
+GRAPH_FILES = ("graph.json", "graph.png", "graph.md", "manifest.json")
+PREDICT_FILES = ("metrics.json", "metrics.md", "traces.parquet", "nmae.png", "manifest.json")
+
+
+def _sim_mcap(scenario: str, path: Path) -> Path:
+    from hsitool.sim import simulate
+
+    result = simulate(scenario, seed=0, n_agents=2, duration=40.0, rate=10.0)
+    try:
+        from hsitool.sim import write_mcap  # type: ignore[attr-defined]
+    except ImportError:
+        from hsitool.ingest import SourceInfo, TrackWriter
+
+        info = SourceInfo("sim", "simulate", "test", run=result.run_name, frame_rate_hz=10.0)
+        with TrackWriter(path, info, goals=result.goals) as writer:
+            for batch in result.tracks.to_batches(max_chunksize=65_536):
+                writer.write_batch(batch)
+    else:
+        write_mcap(result, path)
+    return path
+
+
+def _check_artefacts(out: Path, variables: list[str]) -> dict[str, object]:
+    assert (out / "log.mcap").stat().st_size > 0
+    assert (out / "features" / "manifest.json").is_file()
+    for name in GRAPH_FILES:
+        assert (out / "graph" / name).stat().st_size > 0, name
+    for name in PREDICT_FILES:
+        assert (out / "predict" / name).stat().st_size > 0, name
+    for v in variables:
+        assert (out / "predict" / f"trace_{v}.png").read_bytes()[:4] == b"\x89PNG"
+    report = (out / "report.md").read_text()
+    for link in ("graph/graph.png", "predict/nmae.png", "predict/metrics.json", "log.mcap"):
+        assert f"({link})" in report, link
+        assert (out / link).exists()
+    assert "| Causal |" in report and "| Non-causal |" in report and "```json" in report
+    graph = json.loads((out / "graph" / "graph.json").read_text())
+    assert graph["variables"] == variables
+    metrics: dict[str, object] = json.loads((out / "predict" / "metrics.json").read_text())
+    assert set(metrics["variables"]) == set(variables)  # type: ignore[arg-type]
+    return metrics
+
+
+@pytest.mark.parametrize(
+    ("scenario", "variables"),
+    [("human-goal", ["theta_g", "d_g", "v"]), ("moving-obstacles", ["d_g", "v", "risk"])],
+)
+def test_pipeline_on_simulator_mcap(tmp_path: Path, scenario: str, variables: list[str]) -> None:
+    log = _sim_mcap(scenario, tmp_path / "sim.mcap")
+    out = tmp_path / "out"
+    result = run_pipeline(
+        log, out, fmt="mcap", scenario=scenario, test="parcorr", max_train=200, seed=1
+    )
+    metrics = _check_artefacts(out, variables)
+    assert result.viz is None  # viz stage not wired yet
+    assert result.graph.params["seed"] == 1 and metrics["params"]["seed"] == 1  # type: ignore[index]
+    assert set(result.seconds) == {"ingest", "features", "discover", "predict", "viz"}
+
+
+@pytest.mark.parametrize(
+    ("name", "fmt", "scenario", "variables"),
+    [
+        ("human_goal_thor.tsv", "thor", "human-goal", ["theta_g", "d_g", "v"]),
+        ("moving_obstacles_atc.csv", "atc", "moving-obstacles", ["d_g", "v", "risk"]),
+    ],
+)
+def test_pipeline_cli_on_sample_logs(
+    tmp_path: Path, name: str, fmt: str, scenario: str, variables: list[str]
+) -> None:
+    src = SAMPLES / name
+    if not src.is_file():
+        pytest.skip(f"sample log {src} not generated yet")
+    goals = SAMPLES / name.replace(src.suffix, "_goals.csv")
+    out = tmp_path / "out"
+    args = [
+        sys.executable,
+        "-m",
+        "hsitool",
+        "-q",
+        "pipeline",
+        str(src),
+        "--format",
+        fmt,
+        "-o",
+        str(out),
+        "--scenario",
+        scenario,
+        "--test",
+        "parcorr",
+        "--max-train",
+        "300",
+    ]
+    if goals.is_file():
+        args += ["--goals", str(goals)]
+    proc = subprocess.run(
+        args,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "OMP_NUM_THREADS": "1"},
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "mean NMAE causal" in proc.stdout
+    _check_artefacts(out, variables)
+
+
+def test_pipeline_bad_format_is_one_line_error(tmp_path: Path) -> None:
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "hsitool",
+            "pipeline",
+            str(tmp_path / "x.csv"),
+            "--format",
+            "excel",
+            "-o",
+            str(tmp_path / "o"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [
+        "hsitool: error: unknown format 'excel' (choose from thor, thor-magni, atc, csv, mcap)"
+    ]
