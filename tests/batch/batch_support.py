@@ -99,6 +99,16 @@ def _slow(ctx: StageContext, options: dict[str, Any]) -> StageOutcome:
     return StageOutcome(["slow.txt"])
 
 
+def _threads(ctx: StageContext, options: dict[str, Any]) -> StageOutcome:
+    """Report the thread settings a task runs with (BLAS / OpenMP pools and variables)."""
+    from threadpoolctl import threadpool_info
+
+    pools = [int(p["num_threads"]) for p in threadpool_info()]
+    env = ",".join(os.environ.get(k, "-") for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"))
+    return StageOutcome([], None, {"max_pool_threads": max(pools, default=1), "env": env})
+
+
+THREADS = Stage("threads", _threads)
 STATS = Stage("stats", _track_stats, requires=("ingest",))
 CRASH_ONCE = Stage("crash_once", _crash_once)
 SLOW = Stage("slow", _slow)

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
-from batch_support import CRASH_ONCE, STATS, write_log
+from batch_support import CRASH_ONCE, STATS, THREADS, write_log
 
 from hsitool.batch import run
 from hsitool.manifest import read_manifest
@@ -135,34 +135,40 @@ def test_killed_worker_task_is_retried(logs: list[Path], tmp_path: Path, schedul
         assert set(client.scheduler_info()["workers"]) != before
 
 
-def test_local_cluster_on_demand_reports_worker_death_without_retry(
+def test_local_cluster_on_demand_pins_threads_and_reports_worker_death(
     logs: list[Path], tmp_path: Path, scheduler: str
 ) -> None:
     out = tmp_path / "out"
     marker = tmp_path / "killed.pid"
+    options = {"crash_once": {"marker": str(marker)}}
     summary = run(
-        logs[:1],
+        logs[:2],
         out,
         fmt="mcap",
-        stages=[CRASH_ONCE],
+        stages=[THREADS, CRASH_ONCE],
         workers=2,
-        retries=0,
-        stage_options={"crash_once": {"marker": str(marker)}},
+        retries=0,  # the local cluster then allows no worker death either
+        stage_options=options,
     )
     assert summary.workers == 2
-    result = summary.logs[0]
-    assert result.status == "failed" and "worker died" in (result.error or "")
-    assert not (out / "run_0").exists()  # nothing half-written at the final path
+    failed = [r for r in summary.logs if r.status == "failed"]
+    done = [r for r in summary.logs if r.status == "ok"]
+    assert len(failed) == 1 and len(done) == 1  # the first to run killed its worker
+    assert "worker died" in (failed[0].error or "")
+    assert done[0].stages["threads"]["max_pool_threads"] == 1  # BLAS/OpenMP pinned in tasks
+    assert done[0].stages["threads"]["env"] == "1,1"
+    assert not (out / failed[0].name).exists()  # nothing half-written at the final path
     assert _leftovers(out) != []  # the killed attempt's hidden temporary folder
     again = run(
-        logs[:1],
+        logs[:2],
         out,
         fmt="mcap",
-        stages=[CRASH_ONCE],
+        stages=[THREADS, CRASH_ONCE],
         scheduler=scheduler,
         retries=0,
-        stage_options={"crash_once": {"marker": str(marker)}},
+        stage_options=options,
     )
-    assert again.logs[0].status == "ok"
-    assert (out / "run_0" / "partial.txt").read_text() == "complete"
+    statuses = {r.name: r.status for r in again.logs}
+    assert statuses == {failed[0].name: "ok", done[0].name: "skipped"}
+    assert (out / failed[0].name / "partial.txt").read_text() == "complete"
     assert _leftovers(out) == []
