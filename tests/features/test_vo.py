@@ -92,3 +92,43 @@ def test_risk_formulas() -> None:
     sums = np.array([math.exp(3.0), 0.0, 2.0])  # two obstacles in range, both outside
     sim = risk_from_terms("sim-code", v, interacting, d_op, d_bp, sums)
     assert sim == pytest.approx([math.exp(4.0), math.e, 2 * math.exp(0.5)])
+
+
+def _samples(rows: list[tuple[int, int, float, float, float, float]]) -> np.ndarray:
+    from hsitool.features.resample import SAMPLE_DTYPE, blank_sample
+
+    out = np.empty(len(rows), SAMPLE_DTYPE)
+    out[...] = blank_sample(SAMPLE_DTYPE)
+    for i, (code, k, x, y, vx, vy) in enumerate(rows):
+        out[i]["code"], out[i]["k"] = code, k
+        out[i]["x"], out[i]["y"], out[i]["vx"], out[i]["vy"] = x, y, vx, vy
+    return out
+
+
+def test_closest_obstacle_per_time_step_and_range() -> None:
+    from hsitool.features.obstacles import annotate_obstacles
+
+    s = _samples(
+        [
+            (0, 0, 0.0, 0.0, 1.0, 0.0),  # A, step 0: B 1 m ahead, head-on
+            (1, 0, 1.0, 0.0, -1.0, 0.0),
+            (2, 0, 0.0, -0.5, 0.0, 0.0),  # an object closer to A: not an obstacle
+            (0, 1, 0.0, 0.0, 1.0, 0.0),  # step 1: B 2 m away, beyond eta0
+            (1, 1, 2.0, 0.0, -1.0, 0.0),
+            (1, 2, 0.0, 0.1, 0.0, 0.0),  # step 2: B alone (A absent): no obstacle
+        ]
+    )
+    eligible = np.array([True, True, False])
+    annotate_obstacles(
+        s, eligible, variant="paper", eta0=1.5, radius=0.5, search_range=10.0, dt=0.1
+    )
+    assert s["ob"].tolist() == [1, 0, 0, 1, 0, -1]
+    assert s["ob_dist"][:5] == pytest.approx([1.0, 1.0, 0.5, 2.0, 2.0])
+    assert np.isnan(s["ob_dist"][5])
+    # the object's closest obstacle is A, 0.5 m away: the discs overlap (alpha = 90 deg) and A is
+    # not moving away from it, so it is inside too
+    assert s["inside"].tolist() == [True, True, True, False, False, False]
+    assert s["d_op"][0] == pytest.approx(2.0) and s["d_bp"][0] == pytest.approx(1.0)
+    # beyond eta0: no VO at all (geometry NaN, terms 0 -> risk exp(v))
+    assert np.isnan(s["apex_x"][3]) and s["d_op"][3] == 0 and s["d_bp"][3] == 0
+    assert not np.isnan(s["apex_x"][2])  # the object has B within eta0: its VO is drawn
