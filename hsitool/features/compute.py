@@ -12,7 +12,6 @@ pool; see docs/features.md.
 from __future__ import annotations
 
 import logging
-import struct
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
@@ -23,7 +22,7 @@ import numpy as np
 import pyarrow.compute as pc
 
 from hsitool.atomic import atomic_dir
-from hsitool.errors import FeaturesError, InputError
+from hsitool.errors import FeaturesError
 from hsitool.features.goals import GoalSet, read_goal_csv
 from hsitool.features.mining import GoalMiner
 from hsitool.features.obstacles import annotate_obstacles
@@ -170,10 +169,7 @@ def compute_features(
         chunk_rows=int(chunk_rows),
         **options,
     )
-    try:
-        meta = read_metadata(log_path)
-    except struct.error as err:  # mcap raises it on files shorter than its magic
-        raise InputError(log_path, "not a readable MCAP file (too short)") from err
+    meta = read_metadata(log_path)
     src_rate = float(meta["frame_rate_hz"]) if meta.get("frame_rate_hz") else None
     rate_hz = p.rate or src_rate or 1.0 / _median_step(log_path)
     max_gap = p.max_gap or max(5.0 / rate_hz, 2.0 / src_rate if src_rate else 0.0, 0.5)

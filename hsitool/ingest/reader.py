@@ -48,7 +48,7 @@ def _open_reader(path: str | Path) -> tuple[Any, Any]:
     try:
         reader = make_reader(fh)
         reader.get_header()
-    except (McapError, ValueError, EOFError, OSError) as err:
+    except (McapError, ValueError, EOFError, OSError, struct.error) as err:
         fh.close()
         raise InputError(p, f"not a readable MCAP file ({err})") from err
     return fh, reader
