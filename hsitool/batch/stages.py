@@ -73,11 +73,13 @@ class StageContext:
 
 @dataclass
 class StageOutcome:
-    """What a stage produced: artefacts relative to the log folder, rows, small facts."""
+    """What a stage produced: artefacts relative to the log folder, the log's track rows, the
+    input rows it dropped (bad lines, duplicates...), and small facts for the summary."""
 
     artefacts: list[str]
     rows: int | None = None
     info: dict[str, Any] = field(default_factory=dict)
+    dropped: int = 0
 
 
 StageFunc = Callable[[StageContext, dict[str, Any]], StageOutcome]
@@ -139,13 +141,14 @@ def _ingest(ctx: StageContext, options: dict[str, Any]) -> StageOutcome:
     summary = _api("hsitool.ingest:convert")(ctx.source, ctx.log, fmt=ctx.fmt, **options)
     info = _small(summary)
     info.pop("path", None)
-    return StageOutcome(_listing(ctx, ctx.log), int(summary.rows_written), info)
+    dropped = sum(int(n) for n in summary.dropped.values())
+    return StageOutcome(_listing(ctx, ctx.log), int(summary.rows_written), info, dropped)
 
 
 def _features(ctx: StageContext, options: dict[str, Any]) -> StageOutcome:
     summary = _api("hsitool.features:compute_features")(ctx.log, ctx.features_dir, **options)
     info = _small(summary)
-    rows = info.get("rows_written", info.get("rows"))
+    rows = info.get("rows_read")  # the log's track rows
     return StageOutcome(
         _listing(ctx, ctx.features_dir), rows if isinstance(rows, int) else None, info
     )

@@ -18,12 +18,14 @@ STATUSES = ("ok", "skipped", "failed", "cancelled")
 
 @dataclass
 class LogResult:
-    """One log's outcome: ``status`` is ok, skipped (already done), failed or cancelled."""
+    """One log's outcome: ``status`` is ok, skipped (already done), failed or cancelled;
+    ``rows`` the log's track rows, ``dropped`` the input rows its stages dropped (counted)."""
 
     name: str
     input: str
     status: str
     rows: int | None = None
+    dropped: int = 0
     seconds: float = 0.0
     artefacts: list[str] = field(default_factory=list)
     error: str | None = None
@@ -90,8 +92,8 @@ def _markdown(summary: BatchSummary) -> str:
         lines.append(f"- causal graph of the pooled logs: `{summary.pooled_graph}/graph.md`")
     lines += [
         "",
-        "| log | status | rows | time [s] | artefacts | error |",
-        "|---|---|---:|---:|---|---|",
+        "| log | status | rows | dropped | time [s] | artefacts | error |",
+        "|---|---|---:|---:|---:|---|---|",
     ]
     for r in summary.logs:
         rows = "" if r.rows is None else f"{r.rows:,}"
@@ -99,7 +101,7 @@ def _markdown(summary: BatchSummary) -> str:
         if r.attempts > 1:
             error = f"{error} (attempts: {r.attempts})".strip()
         lines.append(
-            f"| {_cell(r.name)} | {r.status} | {rows} | {r.seconds:.1f} | "
+            f"| {_cell(r.name)} | {r.status} | {rows} | {r.dropped:,} | {r.seconds:.1f} | "
             f"{_cell(', '.join(r.artefacts))} | {_cell(error)} |"
         )
     return "\n".join(lines) + "\n"

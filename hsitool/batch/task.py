@@ -139,6 +139,7 @@ def process_log(task: LogTask) -> dict[str, Any]:
         "input": task.source,
         "status": "failed",
         "rows": None,
+        "dropped": 0,
         "seconds": 0.0,
         "artefacts": [],
         "stages": {},
@@ -154,12 +155,14 @@ def process_log(task: LogTask) -> dict[str, Any]:
             result.update(
                 status="skipped",
                 rows=done.get("rows"),
+                dropped=done.get("dropped", 0),
                 artefacts=list(done.get("artefacts", [])),
                 stages=done.get("stage_info", {}),
             )
             return result
         _clean_stale(final)
         rows: int | None = None
+        dropped = 0
         artefacts: list[str] = []
         info: dict[str, Any] = {}
         with pinned_threads(), atomic_dir(final) as work:
@@ -170,6 +173,7 @@ def process_log(task: LogTask) -> dict[str, Any]:
                 t0 = time.perf_counter()
                 outcome = stage.func(ctx, dict(task.options.get(stage.name, {})))
                 artefacts.extend(outcome.artefacts)
+                dropped += outcome.dropped
                 if rows is None and outcome.rows is not None:
                     rows = outcome.rows
                 facts = {  # paths inside the temporary folder mean nothing afterwards
@@ -188,11 +192,12 @@ def process_log(task: LogTask) -> dict[str, Any]:
                     "inputs": [{"path": task.source, "sha256": digest}],
                     "log": task.name,
                     "rows": rows,
+                    "dropped": dropped,
                     "artefacts": artefacts,
                     "stage_info": info,
                 },
             )
-        result.update(status="ok", rows=rows, artefacts=artefacts, stages=info)
+        result.update(status="ok", rows=rows, dropped=dropped, artefacts=artefacts, stages=info)
     except Exception as err:  # a failing log is reported, never raised: see module docstring
         result.update(error=_error_text(err), failed_stage=current)
         log.debug("%s failed in %s", task.name, current, exc_info=True)

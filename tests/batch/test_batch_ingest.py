@@ -43,11 +43,14 @@ def test_atc_days_ingested_and_bad_line_reported(tmp_path: Path, scheduler: str)
     assert [r.status for r in again.logs] == ["skipped"] * 3 + ["failed"]
     assert again.logs[3].attempts == 1
     redo = run(
-        days[:1],
+        [days[0], bad],
         out,
         fmt="atc",
         stages=["ingest"],
         scheduler=scheduler,
         stage_options={"ingest": {"on_bad": "skip"}},
     )
-    assert redo.logs[0].status == "ok"  # a changed parameter redoes the log
+    assert [r.status for r in redo.logs] == ["ok", "ok"]  # a changed parameter redoes the log
+    assert (redo.logs[0].dropped, redo.logs[1].dropped) == (0, 1)  # the bad line, counted
+    assert redo.logs[1].rows == 449
+    assert "| atc-20121128 | ok | 449 | 1 |" in (out / "summary.md").read_text()

@@ -50,7 +50,7 @@ def test_logs_processed_and_corrupt_one_reported(
     assert doc["counts"] == {"ok": 3, "skipped": 0, "failed": 1, "cancelled": 0}
     assert {r["name"]: r["status"] for r in doc["logs"]}["corrupt"] == "failed"
     md = (out / "summary.md").read_text()
-    assert "| corrupt | failed |" in md and "| run_2 | ok | 800 |" in md
+    assert "| corrupt | failed |" in md and "| run_2 | ok | 800 | 0 |" in md
     assert not summary.ok
 
 
