@@ -58,7 +58,7 @@ def _row_sums_sorted(vs: FloatArray) -> FloatArray:
     return out
 
 
-def _cross_term(xs: FloatArray, ys: FloatArray) -> FloatArray:
+def _cross_term(xs: FloatArray, ys: FloatArray, ranks: bool = False) -> FloatArray:
     """``sum_{i,j} |x_i - x_j| |y_i - y_j|`` per row, for rows with ``xs`` sorted ascending.
 
     In x order, ``sum_{j<i} (x_i - x_j) |y_i - y_j| = 2 P(below_i) - P(prefix_i)`` where ``P``
@@ -81,8 +81,12 @@ def _cross_term(xs: FloatArray, ys: FloatArray) -> FloatArray:
         order = np.take_along_axis(by_y, perm, axis=1)
         right = ((order >> level) & 1).astype(bool)
         left = ~right
-        xv = np.take_along_axis(x_by_y, perm, axis=1)
-        yv = np.take_along_axis(y_by_y, perm, axis=1)
+        if ranks:  # centred ranks: the value is the position / y rank minus (n - 1) / 2
+            xv = order - 0.5 * (n - 1)
+            yv = perm - 0.5 * (n - 1)
+        else:
+            xv = np.take_along_axis(x_by_y, perm, axis=1)
+            yv = np.take_along_axis(y_by_y, perm, axis=1)
         xyv = xv * yv
         n_blocks = -(-n // size)
 
@@ -111,7 +115,7 @@ def _cross_term(xs: FloatArray, ys: FloatArray) -> FloatArray:
     return total
 
 
-def _dcor_chunk(x: FloatArray, y: FloatArray) -> FloatArray:
+def _dcor_chunk(x: FloatArray, y: FloatArray, ranks: bool) -> FloatArray:
     n = x.shape[1]
     x = x - x.mean(axis=1, keepdims=True)
     y = y - y.mean(axis=1, keepdims=True)
@@ -124,7 +128,7 @@ def _dcor_chunk(x: FloatArray, y: FloatArray) -> FloatArray:
     b_sorted = _row_sums_sorted(ys[rows, oy])
     b_row = np.empty_like(b_sorted)
     b_row[rows, oy] = b_sorted  # back to x order
-    cross = _cross_term(xs, ys)
+    cross = _cross_term(xs, ys, ranks)
     nf = float(n)
     a_tot = a_row.sum(axis=1)
     b_tot = b_row.sum(axis=1)
@@ -140,8 +144,12 @@ def _dcor_chunk(x: FloatArray, y: FloatArray) -> FloatArray:
     return out
 
 
-def distance_correlation_rows(x: FloatArray, y: FloatArray) -> FloatArray:
-    """Distance correlation of each row pair ``(x[k], y[k])``; inputs of shape ``(b, n)``."""
+def distance_correlation_rows(x: FloatArray, y: FloatArray, *, ranks: bool = False) -> FloatArray:
+    """Distance correlation of each row pair ``(x[k], y[k])``; inputs of shape ``(b, n)``.
+
+    ``ranks=True`` promises that every row is a permutation of ``0, 1, ..., n - 1`` (as
+    floats), which skips two gathers per merge level (used for the null distribution).
+    """
     xa = np.atleast_2d(np.asarray(x, dtype=np.float64))
     ya = np.atleast_2d(np.asarray(y, dtype=np.float64))
     if xa.shape != ya.shape:
@@ -150,7 +158,7 @@ def distance_correlation_rows(x: FloatArray, y: FloatArray) -> FloatArray:
     if n < 2:
         return np.zeros(b)
     step = max(1, _CHUNK_ELEMENTS // n)
-    parts = [_dcor_chunk(xa[s : s + step], ya[s : s + step]) for s in range(0, b, step)]
+    parts = [_dcor_chunk(xa[s : s + step], ya[s : s + step], ranks) for s in range(0, b, step)]
     return np.concatenate(parts)
 
 

@@ -185,7 +185,7 @@ class FastGPDC(CondIndTest):  # type: ignore[misc]
             # tigramite maps each draw to uniform marginals (its ranks); distance correlation
             # is invariant to affine maps, so integer ranks give the same statistic
             ranks = np.argsort(np.argsort(draws, axis=2), axis=2).astype(np.float64)
-            null = np.sort(distance_correlation_rows(ranks[:, 0], ranks[:, 1]))
+            null = np.sort(distance_correlation_rows(ranks[:, 0], ranks[:, 1], ranks=True))
             if disk is not None:
                 disk.parent.mkdir(parents=True, exist_ok=True)
                 with atomic_path(disk) as tmp, open(tmp, "wb") as fh:
