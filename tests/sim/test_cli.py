@@ -1,0 +1,81 @@
+"""``hsitool simulate`` through the real CLI entry point."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pyarrow as pa
+from typer.testing import CliRunner
+
+from hsitool.cli import app
+from hsitool.ingest import read_tracks
+
+
+def test_simulate_thor_tsv_writes_goals_beside(tmp_path: Path) -> None:
+    out = tmp_path / "run.tsv"
+    res = CliRunner().invoke(
+        app,
+        [
+            "simulate",
+            "human-goal",
+            "--format",
+            "thor-tsv",
+            "--seed",
+            "2",
+            "--agents",
+            "2",
+            "--duration",
+            "20",
+            "-o",
+            str(out),
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    assert out.read_text().startswith("NO_OF_FRAMES\t2000\n")
+    goals = (tmp_path / "run_goals.csv").read_text().splitlines()
+    assert goals[0] == "id,x,y,radius" and len(goals) == 5
+    assert "theta_g->d_g" in res.output
+
+
+def test_simulate_mcap_and_atc(tmp_path: Path) -> None:
+    runner = CliRunner()
+    res = runner.invoke(
+        app, ["simulate", "moving-obstacles", "--duration", "30", "-o", str(tmp_path / "m.mcap")]
+    )
+    assert res.exit_code == 0, res.output
+    table = pa.Table.from_batches(list(read_tracks(tmp_path / "m.mcap")))
+    assert "sim/moving-obstacles-0/Citi_1" in set(table["agent_id"].to_pylist())
+    res = runner.invoke(
+        app,
+        [
+            "simulate",
+            "moving-obstacles",
+            "-f",
+            "atc-csv",
+            "--duration",
+            "30",
+            "-o",
+            str(tmp_path / "a.csv"),
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    assert len((tmp_path / "a.csv").read_text().splitlines()[0].split(",")) == 8
+    assert (tmp_path / "a_goals.csv").is_file()
+
+
+def test_simulate_help_and_user_error(tmp_path: Path) -> None:
+    res = CliRunner().invoke(app, ["simulate", "--help"])
+    assert res.exit_code == 0 and "Example: hsitool simulate" in res.output
+    proc = subprocess.run(
+        [sys.executable, "-m", "hsitool", "simulate", "crowd", "-o", str(tmp_path / "x.mcap")],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [
+        "hsitool: error: unknown scenario 'crowd' (choose from human-goal, moving-obstacles)"
+    ]
+    assert not (tmp_path / "x.mcap").exists()
