@@ -108,19 +108,19 @@ def read_goal_csv(path: str | Path) -> GoalSet:
     return GoalSet(tuple(ids), np.array(xs), np.array(ys), np.array(rs))
 
 
-def _distances(x: np.ndarray, y: np.ndarray, goals: GoalSet) -> np.ndarray:
-    out: np.ndarray = np.hypot(x[:, None] - goals.x[None, :], y[:, None] - goals.y[None, :])
-    return out
-
-
 def inside_goal(x: np.ndarray, y: np.ndarray, goals: GoalSet) -> np.ndarray:
-    """Index of the goal whose radius contains each point (nearest if several), -1 if none."""
-    if len(goals) == 0:
-        return np.full(len(x), -1, np.int64)
-    d = _distances(x, y, goals)
-    ratio = np.where(d < goals.radius[None, :], d / goals.radius[None, :], np.inf)
-    best = np.argmin(ratio, axis=1)
-    out: np.ndarray = np.where(np.isfinite(ratio[np.arange(len(x)), best]), best, -1)
+    """Index of the goal whose radius contains each point (nearest if several), -1 if none.
+
+    "Nearest" is the smallest distance / radius, the first such goal on a tie.
+    """
+    out = np.full(len(x), -1, np.int64)
+    best = np.full(len(x), np.inf)
+    for j in range(len(goals)):
+        d = np.hypot(x - goals.x[j], y - goals.y[j])
+        ratio = d / goals.radius[j]
+        better = np.flatnonzero((d < goals.radius[j]) & (ratio < best))
+        best[better] = ratio[better]
+        out[better] = j
     return out
 
 

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
-__all__ = ["goal_terms", "median_filter", "median_filter_segments", "speed"]
+__all__ = ["goal_terms", "median_filter", "median_filter_segments", "speed", "window_median"]
 
 
 def goal_terms(
@@ -66,13 +68,67 @@ def median_filter_segments(values: np.ndarray, starts: np.ndarray, window: int) 
     out = np.empty(n)
     inner = np.flatnonzero(interior)
     if len(inner):
-        win = sliding_window_view(values, window)
-        part = np.partition(win[inner - before], [(window - 1) // 2, window // 2], axis=1)
-        out[inner] = 0.5 * (part[:, (window - 1) // 2] + part[:, window // 2])
+        out[inner] = window_median(values, window)[inner - before]
     edge = np.flatnonzero(~interior)
     if len(edge):
         idx = edge[:, None] + np.arange(-before, after + 1)[None, :]
         ok = (idx >= lo[edge, None]) & (idx < hi[edge, None])
         gathered = np.where(ok, values[np.clip(idx, 0, n - 1)], np.nan)
         out[edge] = np.nanmedian(gathered, axis=1)
+    return out
+
+
+_NETWORK_MAX = 32  # larger windows use np.partition
+
+
+@functools.cache
+def _median_network(window: int) -> tuple[tuple[int, int, bool, bool], ...]:
+    """The comparators ``(i, j, need_min, need_max)`` of Batcher's odd-even merge sort on
+    ``window`` wires (padding wires dropped: they hold +inf and never move a value), pruned to
+    those that the two middle outputs depend on."""
+    size = 1
+    while size < window:
+        size *= 2
+    pairs: list[tuple[int, int]] = []
+    p = 1
+    while p < size:
+        k = p
+        while k >= 1:
+            for j in range(k % p, size - k, 2 * k):
+                for i in range(min(k, size - j - k)):
+                    if (i + j) // (2 * p) == (i + j + k) // (2 * p) and i + j + k < window:
+                        pairs.append((i + j, i + j + k))
+            k //= 2
+        p *= 2
+    live = {(window - 1) // 2, window // 2}
+    kept: list[tuple[int, int, bool, bool]] = []
+    for i, j in reversed(pairs):
+        need_min, need_max = i in live, j in live
+        if need_min or need_max:
+            kept.append((i, j, need_min, need_max))
+            live |= {i, j}
+    return tuple(reversed(kept))
+
+
+def window_median(values: np.ndarray, window: int) -> np.ndarray:
+    """Median of every full window ``values[r : r + window]`` (length ``n - window + 1``).
+
+    Exactly what ``np.partition`` gives (NaN ordered last, the mean of the two middle order
+    statistics for even windows): a pruned sorting network over shifted views, with
+    ``np.fmin`` / ``np.maximum`` as the compare-exchange (so NaN behaves as the largest value).
+    """
+    n = len(values) - window + 1
+    if window > _NETWORK_MAX:
+        win = sliding_window_view(values, window)
+        part = np.partition(win, [(window - 1) // 2, window // 2], axis=1)
+        out: np.ndarray = 0.5 * (part[:, (window - 1) // 2] + part[:, window // 2])
+        return out
+    wires: list[np.ndarray] = [values[o : o + n] for o in range(window)]
+    for i, j, need_min, need_max in _median_network(window):
+        a, b = wires[i], wires[j]
+        if need_min:
+            wires[i] = np.fmin(a, b)
+        if need_max:
+            wires[j] = np.maximum(a, b)
+    out = 0.5 * (wires[(window - 1) // 2] + wires[window // 2])
     return out
