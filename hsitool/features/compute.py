@@ -216,11 +216,15 @@ def compute_features(
             block_seconds=p.block_seconds,
             cross=cross if p.scenario == "moving-obstacles" else None,
         )
-        with progress("features", total=total_rows or None) as bar:
-            for batch in read_tracks(log_path, batch_rows=p.chunk_rows):
-                stream.push(batch)
-                bar.advance(batch.num_rows)
-            stream.finish()
+        try:
+            with progress("features", total=total_rows or None) as bar:
+                for batch in read_tracks(log_path, batch_rows=p.chunk_rows):
+                    stream.push(batch)
+                    bar.advance(batch.num_rows)
+                stream.finish()
+        except BaseException:
+            writer.abort()
+            raise
         writer.close()
         rows_read = stream.rows
 

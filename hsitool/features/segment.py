@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -20,7 +21,14 @@ from hsitool.features.vo import risk_from_terms
 if TYPE_CHECKING:
     from hsitool.features.stream import AgentTable
 
-__all__ = ["BASE_SCHEMA", "OBSTACLE_FIELDS", "REPORT_SCHEMA", "SegmentWriter", "feature_schema"]
+__all__ = [
+    "BASE_SCHEMA",
+    "OBSTACLE_FIELDS",
+    "PARQUET_OPTIONS",
+    "REPORT_SCHEMA",
+    "SegmentWriter",
+    "feature_schema",
+]
 
 BASE_SCHEMA = pa.schema(
     [
@@ -75,6 +83,15 @@ REPORT_SCHEMA = pa.schema(
 )
 
 
+#: Parquet writer settings: LZ4 (fast, read by pandas, polars and duckdb), dictionary encoding
+#: only for the string columns, statistics kept (row-group pruning on t / agent_id / segment).
+PARQUET_OPTIONS: dict[str, Any] = {
+    "compression": "lz4",
+    "use_dictionary": ["agent_id", "kind", "goal_id", "obstacle_id", "obstacle_kind"],
+    "row_group_size": 1 << 17,
+}
+
+
 def feature_schema(scenario: str) -> pa.Schema:
     """The Arrow schema of the features files of a scenario."""
     if scenario == "moving-obstacles":
@@ -120,6 +137,10 @@ class SegmentWriter:
         self._pending: list[pa.Table] = []
         self._pending_rows = 0
         self._files = 0
+        # part files are written by one background thread (pyarrow releases the GIL), so
+        # encoding and compression overlap with the next segments' computation
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="features-parquet")
+        self._writes: list[Future[None]] = []
 
     def _goals(self, arr: np.ndarray, starts: np.ndarray) -> np.ndarray:
         if self.params.goal_mode == "hindsight":
@@ -244,20 +265,32 @@ class SegmentWriter:
             return
         table = pa.concat_tables(self._pending)
         self._pending, self._pending_rows = [], 0
-        pq.write_table(
-            table,
-            self.folder / f"part-{self._files:05d}.parquet",
-            compression="snappy",
-            use_dictionary=["agent_id", "kind", "goal_id", "obstacle_id", "obstacle_kind"],
-            row_group_size=1 << 17,
-        )
+        path = self.folder / f"part-{self._files:05d}.parquet"
         self._files += 1
+        self._wait(limit=1)  # at most two part files in memory at once
+        self._writes.append(self._pool.submit(pq.write_table, table, path, **PARQUET_OPTIONS))
+
+    def _wait(self, limit: int = 0) -> None:
+        while len(self._writes) > limit:
+            self._writes.pop(0).result()
 
     def close(self) -> None:
-        """Write whatever is still queued (an empty part when nothing was, to keep the schema)."""
+        """Write whatever is still queued (an empty part when nothing was, to keep the schema)
+        and wait for every part file."""
         if not self._files and not self._pending:
             self._pending.append(self.schema.empty_table())
         self._write()
+        try:
+            self._wait()
+        finally:
+            self._pool.shutdown()
+
+    def abort(self) -> None:
+        """Stop after a failure: drop queued part files, let a running one finish."""
+        for fut in self._writes:
+            fut.cancel()
+        self._writes = []
+        self._pool.shutdown()
 
     def report_table(self) -> pa.Table:
         """The per-window subsampling report."""

@@ -105,7 +105,7 @@ class FeatureStream:
         self.cross = cross
         self.seen = np.zeros(0, bool)
         self.pool = np.empty(0, resampler.dtype)
-        self.waiting: list[np.ndarray] = []
+        self.waiting: list[_Waiting] = []
         self.raw: list[dict[str, np.ndarray]] = []
         self.block_id: int | None = None
         self.rows = 0
@@ -184,7 +184,7 @@ class FeatureStream:
         if not keep.all():
             final = final[keep]
         if len(final):
-            self.waiting.append(final)
+            self.waiting.append(_Waiting(final))
 
     def _flush(self, t_read: float, everything: bool = False) -> None:
         """Hand every closed, fully final segment to the writer."""
@@ -200,18 +200,49 @@ class FeatureStream:
             if len(self.pool):
                 np.minimum.at(limit, self.pool["code"], self.pool["seg"].astype(np.int64))
         done: list[np.ndarray] = []
-        still: list[np.ndarray] = []
-        for arr in self.waiting:
-            closed = arr["seg"] < limit[arr["code"]]
-            if closed.all():
-                done.append(arr)
-            elif closed.any():
-                done.append(arr[closed])
-                still.append(arr[~closed])
-            else:
-                still.append(arr)
+        still: list[_Waiting] = []
+        for w in self.waiting:
+            closed = w.seg < limit[w.code]
+            if w.alive is not None:
+                closed &= w.alive
+            n_closed = int(np.count_nonzero(closed))
+            if n_closed == 0:
+                still.append(w)
+                continue
+            if n_closed == w.n_alive:
+                done.append(w.arr if w.alive is None else w.arr[closed])
+                continue
+            done.append(w.arr[closed])
+            w.alive = ~closed if w.alive is None else w.alive & ~closed
+            w.n_alive -= n_closed
+            if 2 * w.n_alive < len(w.arr):
+                w.compact()
+            still.append(w)
         if len(still) > 32:
-            still = [np.concatenate(still)]
+            for w in still:
+                w.compact()
+            still = [_Waiting(np.concatenate([w.arr for w in still]))]
         self.waiting = still
         if done:
             self.writer.add(np.concatenate(done) if len(done) > 1 else done[0])
+
+
+class _Waiting:
+    """Final samples waiting for their segments to close; rows already handed on are masked
+    out (``alive``) and the array compacted once fewer than half remain, so each sample is
+    copied a bounded number of times however long its segment stays open."""
+
+    __slots__ = ("alive", "arr", "code", "n_alive", "seg")
+
+    def __init__(self, arr: np.ndarray) -> None:
+        self.arr = arr
+        self.code = arr["code"].astype(np.intp)
+        self.seg = arr["seg"].astype(np.int64)
+        self.alive: np.ndarray | None = None
+        self.n_alive = len(arr)
+
+    def compact(self) -> None:
+        if self.alive is not None:
+            keep = self.alive
+            self.arr, self.code, self.seg = self.arr[keep], self.code[keep], self.seg[keep]
+            self.alive = None

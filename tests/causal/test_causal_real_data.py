@@ -1,0 +1,90 @@
+"""Real pedestrian data (../shared/data/real, skipped when absent): discover + predict complete."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hsitool.causal import run_discover, run_predict
+
+REAL = Path(__file__).resolve().parents[3] / "shared" / "data" / "real"
+if not REAL.is_dir():
+    REAL = Path("/work/shared/data/real")
+ETH = REAL / "eth_ucy" / "seq_eth" / "obsmat.txt"
+MAGNI = REAL / "thor_magni" / "challenge_Scenario_5_tracklets_2.5Hz.csv"
+
+
+def _eth_log(tmp: Path) -> Path:
+    from hsitool.ingest import convert
+
+    # frame, ped, pos_x, pos_z, pos_y, v_x, v_z, v_y; 2.5 Hz = every 6th frame of 15 fps
+    convert(
+        ETH,
+        tmp / "eth.mcap",
+        fmt="csv",
+        sep="whitespace",
+        time=0,
+        id=1,
+        x=2,
+        y=4,
+        vx=5,
+        vy=7,
+        time_scale=0.4 / 6,
+        dataset="eth",
+        run="seq_eth",
+    )
+    return tmp / "eth.mcap"
+
+
+def _run(
+    log: Path, tmp: Path, scenario: str, min_series: int, **features: object
+) -> tuple[dict, dict]:
+    from hsitool.features import compute_features
+
+    # the ETH destinations lie outside the tracked area: goals mined from the tracks
+    compute_features(log, tmp / "f", scenario=scenario, goals="auto", **features)  # type: ignore[arg-type]
+    graph = run_discover(tmp / "f", tmp / "g", test="parcorr", skip_bad_agents=True)
+    run_predict(tmp / "f", tmp / "g" / "graph.json", tmp / "p", max_train=300)
+    doc = json.loads((tmp / "g" / "graph.json").read_text())
+    metrics = json.loads((tmp / "p" / "metrics.json").read_text())
+    assert doc["variables"] == graph.variables and graph.params["data"]["n_series"] >= min_series
+    for v in graph.variables:
+        for kind in ("causal", "non_causal"):
+            assert np.isfinite(metrics["variables"][v][kind]["nmae"])
+    assert (tmp / "g" / "graph.png").is_file() and (tmp / "p" / "nmae.png").is_file()
+    return doc, metrics
+
+
+@pytest.mark.skipif(not ETH.is_file(), reason="real ETH data absent")
+@pytest.mark.parametrize("scenario", ["human-goal", "moving-obstacles"])
+def test_eth_discover_and_predict(tmp_path: Path, scenario: str) -> None:
+    doc, metrics = _run(_eth_log(tmp_path), tmp_path, scenario, min_series=300)
+    assert doc["links"] or doc["autodependency"]
+    assert metrics["split"]["n_test"] > 1000
+
+
+@pytest.mark.skipif(not MAGNI.is_file(), reason="real THÖR-MAGNI data absent")
+def test_thor_magni_discover_and_predict(tmp_path: Path) -> None:
+    from hsitool.ingest import convert
+
+    convert(
+        MAGNI,
+        tmp_path / "magni.mcap",
+        fmt="csv",
+        time="Time",
+        id="ag_id",
+        x="x",
+        y="y",
+        z="z",
+        kind_col="data_label",
+        dataset="thor-magni",
+        run="sc5",
+        sort=True,
+    )
+    _, metrics = _run(
+        tmp_path / "magni.mcap", tmp_path, "human-goal", min_series=10, median_window=3
+    )
+    assert metrics["split"]["n_test"] > 500
