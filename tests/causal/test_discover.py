@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 import pytest
-from conftest import expected_links, simulate_scm
+from causal_synth import expected_links, simulate_scm
 
 from hsitool.causal import discover, run_discover
 from hsitool.errors import CausalError

@@ -10,7 +10,7 @@ import numpy as np
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 import pytest
-from conftest import simulate_scm
+from causal_synth import simulate_scm
 
 from hsitool.causal import AutoLink, CausalGraph, Link, predict, run_predict
 from hsitool.errors import CausalError
