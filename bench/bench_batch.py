@@ -6,7 +6,7 @@ every worker's first imports; the cluster start-up is timed apart (a user's runn
 none) and added in the last line. Prints both wall times, the speed-up (goal: >= 1.6x on 2
 cores) and the load average, since the machine may be shared.
 
-    OMP_NUM_THREADS=1 python bench/bench_batch.py [--logs 8] [--agents 9] [--duration 300]
+    OMP_NUM_THREADS=1 python bench/bench_batch.py [--logs 8] [--agents 9] [--duration 900]
 """
 
 from __future__ import annotations
@@ -17,51 +17,26 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-import pyarrow as pa
-import pyarrow.csv as pacsv
-
 from hsitool.batch import open_client, run
-from hsitool.sim import simulate
+from hsitool.sim import simulate, write_atc_csv, write_goals_csv
 
 
-def write_atc(path: Path, seed: int, agents: int, duration: float, rate: float) -> int:
-    """A simulator run as an ATC day file (unix s, id, x, y, z mm, speed mm/s, angles rad)."""
-    result = simulate("human-goal", seed=seed, n_agents=agents, duration=duration, rate=rate)
-    tr = result.tracks
-    ids = {a: 1000 + i for i, a in enumerate(sorted(set(tr["agent_id"].to_pylist())))}
-    vx = np.nan_to_num(tr["vx"].to_numpy(zero_copy_only=False))
-    vy = np.nan_to_num(tr["vy"].to_numpy(zero_copy_only=False))
-    table = pa.table(
-        {
-            "t": np.round(1353474000.0 + tr["t"].to_numpy(), 3),
-            "id": [ids[a] for a in tr["agent_id"].to_pylist()],
-            "x": np.round(tr["x"].to_numpy() * 1000.0, 1),
-            "y": np.round(tr["y"].to_numpy() * 1000.0, 1),
-            "z": np.full(tr.num_rows, 1700.0),
-            "v": np.round(np.hypot(vx, vy) * 1000.0, 1),
-            "motion": np.round(np.arctan2(vy, vx), 4),
-            "facing": np.round(np.arctan2(vy, vx), 4),
-        }
-    )
-    pacsv.write_csv(table, path, pacsv.WriteOptions(include_header=False))
+def write_log(path: Path, seed: int, agents: int, duration: float) -> int:
+    """A simulator run written as an ATC day file (about 30 Hz, jittered); returns its rows."""
+    result = simulate("human-goal", seed=seed, n_agents=agents, duration=duration)
+    write_atc_csv(result, path)
     goals = path.with_name("goals.csv")
-    if not goals.exists():
-        g = result.goals
-        lines = ["id,x,y,radius"] + [
-            f"{i},{x},{y},{r}"
-            for i, x, y, r in zip(*(g[c].to_pylist() for c in g.column_names), strict=True)
-        ]
-        goals.write_text("\n".join(lines) + "\n")
-    return tr.num_rows
+    if not goals.exists():  # the scenario's goal layout does not depend on the seed
+        write_goals_csv(result, goals)
+    with open(path, "rb") as fh:
+        return sum(1 for _ in fh)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--logs", type=int, default=8)
     ap.add_argument("--agents", type=int, default=9)
-    ap.add_argument("--duration", type=float, default=300.0)
-    ap.add_argument("--rate", type=float, default=100.0)
+    ap.add_argument("--duration", type=float, default=900.0)
     ap.add_argument("--stages", default="ingest,features")
     args = ap.parse_args()
     os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -73,7 +48,7 @@ def main() -> None:
         inputs = []
         for i in range(args.logs):
             path = src / f"atc-201211{i + 10:02d}.csv"
-            rows += write_atc(path, i, args.agents, args.duration, args.rate)
+            rows += write_log(path, i, args.agents, args.duration)
             inputs.append(path)
         options = {"ingest": {"goals": str(src / "goals.csv")}}
         stages = args.stages.split(",")
