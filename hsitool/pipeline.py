@@ -9,9 +9,11 @@
     report.md       links the graph, the NMAE table and the plots, with the parameters
 
 Each stage writes its folder atomically; report.md is written last. Defaults are the paper's
-method with two caps that keep a run on a laptop in minutes: tracks are resampled to at most
-10 Hz (``rate="auto"``; the paper's THÖR processing keeps every 10th 100 Hz sample) and GPDC sees
-at most ``max_samples`` time steps (tigramite GPDC costs ~T^3: T = 500 ~12 s, T = 2000 ~6 min).
+method with caps that keep a run on a laptop in minutes: tracks are resampled to at most 10 Hz
+(``rate="auto"``; the paper's THÖR processing keeps every 10th 100 Hz sample), discovery sees at
+most ``max_samples`` time steps (``"auto"``: 500 for tigramite GPDC, which costs ~T^3: T = 500
+~12 s, T = 2000 ~6 min; 5000 for gpdc-fast; 2000 for cmiknn; all for parcorr) and each GPR
+trains on at most ``max_train`` = 500 samples (exact GPR costs ~n^3).
 """
 
 from __future__ import annotations
@@ -38,6 +40,13 @@ log = logging.getLogger(__name__)
 
 FORMATS: tuple[str, ...] = ("thor", "thor-magni", "atc", "csv", "mcap")
 AUTO_RATE_MAX_HZ = 10.0
+#: ``max_samples="auto"``: the discovery cap per test (tigramite GPDC costs ~T^3).
+AUTO_MAX_SAMPLES: Mapping[str, int | None] = {
+    "gpdc": 500,
+    "gpdc-fast": 5000,
+    "cmiknn": 2000,
+    "parcorr": None,
+}
 
 
 @dataclass
@@ -121,11 +130,11 @@ def run_pipeline(
     alpha: float = 0.05,
     pc_alpha: float = 0.05,
     bootstrap: int = 0,
-    max_samples: int | None = 500,
+    max_samples: int | str | None = "auto",
     skip_bad_agents: bool = True,
     train_fraction: float = 0.7,
     horizon: int = 1,
-    max_train: int | None = 1000,
+    max_train: int | None = 500,
     gp: str = "exact",
     seed: int = 0,
     ingest_options: Mapping[str, Any] | None = None,
@@ -143,6 +152,10 @@ def run_pipeline(
 
     if fmt not in FORMATS:
         raise HsiError(f"unknown format {fmt!r} (choose from {', '.join(FORMATS)})")
+    if max_samples == "auto":
+        max_samples = AUTO_MAX_SAMPLES.get(test, 500)
+    elif isinstance(max_samples, str):
+        raise HsiError(f"max_samples {max_samples!r}: a number, 'auto' or None")
     src, out = Path(src), Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     seconds: dict[str, float] = {}
@@ -360,8 +373,9 @@ def pipeline_cmd(
         str, typer.Option("--test", help="gpdc | gpdc-fast | parcorr | cmiknn.")
     ] = "gpdc",
     max_samples: Annotated[
-        int, typer.Option("--max-samples", help="Samples for discovery (0 = all).")
-    ] = 500,
+        str,
+        typer.Option("--max-samples", help="Discovery sample cap: N, 'auto' (by test), 0 = all."),
+    ] = "auto",
     bootstrap: Annotated[int, typer.Option("--bootstrap", help="Bootstrap resamples.")] = 0,
     train_fraction: Annotated[
         float, typer.Option("--train-fraction", help="Training share of each series.")
@@ -369,7 +383,7 @@ def pipeline_cmd(
     horizon: Annotated[int, typer.Option("--horizon", help="Prediction steps ahead.")] = 1,
     max_train: Annotated[
         int, typer.Option("--max-train", help="GPR training samples (0 = all).")
-    ] = 1000,
+    ] = 500,
     gp: Annotated[str, typer.Option("--gp", help="exact | fast.")] = "exact",
     seed: Annotated[int, typer.Option("--seed", help="Random seed.")] = 0,
 ) -> None:
@@ -385,6 +399,10 @@ def pipeline_cmd(
         )
     except ValueError as err:
         raise HsiError(f"--rate {rate!r}: a number, 'auto' or 'log'") from err
+    try:
+        cap: int | str | None = "auto" if max_samples == "auto" else int(max_samples) or None
+    except ValueError as err:
+        raise HsiError(f"--max-samples {max_samples!r}: a number, 'auto' or 0") from err
     result = run_pipeline(
         src,
         out,
@@ -394,7 +412,7 @@ def pipeline_cmd(
         rate=rate_value,
         subsample=subsample,
         test=test,
-        max_samples=max_samples or None,
+        max_samples=cap,
         bootstrap=bootstrap,
         train_fraction=train_fraction,
         horizon=horizon,
