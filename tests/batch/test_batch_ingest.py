@@ -54,3 +54,30 @@ def test_atc_days_ingested_and_bad_line_reported(tmp_path: Path, scheduler: str)
     assert (redo.logs[0].dropped, redo.logs[1].dropped) == (0, 1)  # the bad line, counted
     assert redo.logs[1].rows == 449
     assert "| atc-20121128 | ok | 449 | 1 |" in (out / "summary.md").read_text()
+
+
+SAMPLES = Path(__file__).resolve().parents[2] / "sample_logs"
+
+
+@pytest.mark.skipif(not (SAMPLES / "human_goal_thor.tsv").is_file(), reason="no sample logs")
+def test_sample_thor_log_through_ingest_and_features(tmp_path: Path, scheduler: str) -> None:
+    pytest.importorskip("hsitool.features").compute_features  # noqa: B018
+    from hsitool.features import load_features
+
+    tsv = SAMPLES / "human_goal_thor.tsv"
+    options = {"ingest": {"goals": str(SAMPLES / "human_goal_thor_goals.csv")}}
+    summary = run(
+        [tsv],
+        tmp_path,
+        fmt="thor",
+        stages=["ingest", "features"],
+        scheduler=scheduler,
+        stage_options=options,
+    )
+    result = summary.logs[0]
+    assert result.status == "ok", result.error
+    assert result.artefacts == ["log.mcap", "features/"]
+    assert result.rows is not None and result.rows > 1000
+    assert result.dropped == result.stages["ingest"]["rows_read"] - result.rows
+    features = load_features(tmp_path / "human_goal_thor" / "features", columns=["d_g"])
+    assert features.num_rows > 0
