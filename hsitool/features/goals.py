@@ -116,11 +116,16 @@ def inside_goal(x: np.ndarray, y: np.ndarray, goals: GoalSet) -> np.ndarray:
     out = np.full(len(x), -1, np.int64)
     best = np.full(len(x), np.inf)
     for j in range(len(goals)):
-        d = np.hypot(x - goals.x[j], y - goals.y[j])
-        ratio = d / goals.radius[j]
-        better = np.flatnonzero((d < goals.radius[j]) & (ratio < best))
-        best[better] = ratio[better]
-        out[better] = j
+        r = goals.radius[j]
+        dx, dy = x - goals.x[j], y - goals.y[j]
+        # the box |dx|, |dy| < r holds every point within r (hypot >= max(|dx|, |dy|))
+        near = np.flatnonzero((np.abs(dx) < r) & (np.abs(dy) < r))
+        d = np.hypot(dx[near], dy[near])
+        ratio = d / r
+        better = (d < r) & (ratio < best[near])
+        rows = near[better]
+        best[rows] = ratio[better]
+        out[rows] = j
     return out
 
 

@@ -21,7 +21,9 @@ def goal_terms(
     dx, dy = gx - x, gy - y
     theta = np.arctan2(dy, dx)
     if wrap == "2pi":
-        theta = np.mod(theta, 2 * np.pi)
+        # = np.mod(theta, 2 pi) for theta in [-pi, pi] (fmod is exact there; + 0.0 turns -0.0
+        # into 0.0 as np.mod does), without the division
+        theta = np.where(theta < 0, theta + 2 * np.pi, theta + 0.0)
         theta = np.where(theta >= 2 * np.pi, 0.0, theta)
     return theta, np.hypot(dx, dy)
 
@@ -66,15 +68,21 @@ def median_filter_segments(values: np.ndarray, starts: np.ndarray, window: int) 
     rows = np.arange(n)
     interior = (rows - before >= lo) & (rows + after < hi)
     out = np.empty(n)
-    inner = np.flatnonzero(interior)
-    if len(inner):
-        out[inner] = window_median(values, window)[inner - before]
+    if n >= window:
+        # rows with a full window (the others are edge rows, set below)
+        out[before : n - after] = window_median(values, window)
     edge = np.flatnonzero(~interior)
     if len(edge):
+        # the window cut at the segment's ends: the median of its non-NaN values (as
+        # np.nanmedian: the two middle values of the sorted ones, NaN sorting last)
         idx = edge[:, None] + np.arange(-before, after + 1)[None, :]
         ok = (idx >= lo[edge, None]) & (idx < hi[edge, None])
-        gathered = np.where(ok, values[np.clip(idx, 0, n - 1)], np.nan)
-        out[edge] = np.nanmedian(gathered, axis=1)
+        gathered = np.sort(np.where(ok, values[np.clip(idx, 0, n - 1)], np.nan), axis=1)
+        m = np.count_nonzero(~np.isnan(gathered), axis=1)
+        rows = np.arange(len(edge))
+        low = gathered[rows, np.maximum(m - 1, 0) // 2]
+        high = gathered[rows, np.minimum(m // 2, window - 1)]
+        out[edge] = np.where(m > 0, 0.5 * (low + high), np.nan)
     return out
 
 

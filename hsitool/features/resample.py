@@ -38,11 +38,17 @@ SAMPLE_DTYPE = np.dtype(
         ("right_x", "<f8"),
         ("right_y", "<f8"),
         ("risk_sum", "<f8"),  # sim-code: sum over obstacles within eta0 of exp(d_op + d_bp)
-    ]
+    ],
+    align=True,  # aligned fields: faster strided access
 )
 
 #: The same without the obstacle fields (human-goal scenario).
-BASE_DTYPE = np.dtype([(n, SAMPLE_DTYPE[n]) for n in ("code", "k", "seg", "x", "y", "vx", "vy")])
+BASE_DTYPE = np.dtype(
+    [(n, SAMPLE_DTYPE[n]) for n in ("code", "k", "seg", "x", "y", "vx", "vy")], align=True
+)
+
+#: Fields :meth:`Resampler.push` sets itself; the others start from :func:`blank_sample`.
+_PUSHED = ("code", "k", "seg", "x", "y", "vx", "vy")
 
 _TOL = 1e-9
 
@@ -156,22 +162,19 @@ class Resampler:
         t = t - self.origin
         self._grow(int(code.max()) + 1)
         # the carried last observation of each agent present in this chunk, then the chunk
-        present = np.unique(code)
+        present = np.flatnonzero(np.bincount(code, minlength=len(self.has_carry)))
         carried = present[self.has_carry[present]]
-        all_code = np.r_[carried, code].astype(np.int64)
-        all_t = np.r_[self.last_t[carried], t]
-        vals = np.vstack([self.last[carried], np.column_stack([x, y, vx, vy])])
-        is_carry = np.r_[np.ones(len(carried), bool), np.zeros(len(code), bool)]
+        n_obs = len(carried) + len(code)
+        all_code = np.empty(n_obs, np.int64)
+        all_code[: len(carried)], all_code[len(carried) :] = carried, code
         # stable sort by agent: carried observation first, then the chunk's rows in time order
         order = np.argsort(all_code, kind="stable")
-        all_code, all_t, vals, is_carry = (
-            all_code[order],
-            all_t[order],
-            vals[order],
-            is_carry[order],
-        )
+        all_code = all_code[order]
+        is_carry = order < len(carried)
+        last = self.last[carried]
+        all_t = np.r_[self.last_t[carried], t][order]
+        vals = [np.r_[last[:, j], col][order] for j, col in enumerate((x, y, vx, vy))]
         first = _group_starts(all_code)
-        n_obs = len(all_code)
 
         dt_obs = np.zeros(n_obs)
         dt_obs[1:] = all_t[1:] - all_t[:-1]
@@ -198,14 +201,17 @@ class Resampler:
         count = np.clip(kh - kl + 1, 0, None)
         total = int(count.sum())
         out = np.empty(total, self.dtype)
-        out[...] = self._blank
+        for name in self.dtype.names or ():
+            if name not in _PUSHED:
+                out[name] = self._blank[name]
         span_iv = t2 - t1
-        if np.all(count == 1) and np.all(np.abs(kh - kf2) < 1e-6):
+        if total == len(iv) and np.all(count == 1) and np.all(np.abs(kh - kf2) < 1e-6):
             # already on the grid (the usual case at the source rate): one sample per interval,
             # at its end observation; no interpolation needed (same result as below)
             end, k, span = iv, kh, span_iv
-            a, b = vals[end - 1], vals[end]
-            pos, src = b[:, :2], b[:, 2:]
+            a = [v[end - 1] for v in vals[:2]]  # (the start velocity is not needed)
+            b = [v[end] for v in vals]
+            got = b
         else:
             rep = np.repeat(np.arange(len(iv)), count)
             offs = np.cumsum(count) - count
@@ -214,14 +220,14 @@ class Resampler:
             span = span_iv[rep]
             frac = np.clip((k * self.dt - all_t[end - 1]) / np.where(span > 0, span, 1.0), 0.0, 1.0)
             frac[np.abs(k - kf2[rep]) < 1e-6] = 1.0  # on an observation: take it exactly
-            a, b = vals[end - 1], vals[end]
-            at_end = (frac >= 1.0)[:, None]
-            pos = np.where(at_end, b[:, :2], a[:, :2] + frac[:, None] * (b[:, :2] - a[:, :2]))
-            src = np.where(at_end, b[:, 2:], a[:, 2:] + frac[:, None] * (b[:, 2:] - a[:, 2:]))
-        slope = (b[:, :2] - a[:, :2]) / np.where(span > 0, span, np.inf)[:, None]
+            a = [v[end - 1] for v in vals]
+            b = [v[end] for v in vals]
+            at_end = frac >= 1.0
+            got = [np.where(at_end, bj, aj + frac * (bj - aj)) for aj, bj in zip(a, b, strict=True)]
+        inv = np.where(span > 0, span, np.inf)
+        slope_x, slope_y = (b[0] - a[0]) / inv, (b[1] - a[1]) / inv
         scode = all_code[end]
-        use_src = self.use_source[scode] & np.isfinite(src).all(axis=1)
-        vel = np.where(use_src[:, None], src, slope)
+        use_src = self.use_source[scode] & np.isfinite(got[2]) & np.isfinite(got[3])
         sgap = gapseg[end]
 
         # segment numbers: a new one at each gap-segment and every max_segment samples
@@ -239,15 +245,16 @@ class Resampler:
         seg = _cumsum_in_groups(seg_base + new_seg.astype(np.int64), sfirst)
 
         out["code"], out["k"], out["seg"] = scode, k, seg
-        out["x"], out["y"] = pos[:, 0], pos[:, 1]
-        out["vx"], out["vy"] = vel[:, 0], vel[:, 1]
+        out["x"], out["y"] = got[0], got[1]
+        out["vx"] = np.where(use_src, got[2], slope_x)
+        out["vy"] = np.where(use_src, got[3], slope_y)
 
         # carry: last observation of each agent, and its last sample's counters
         last_obs = np.r_[np.flatnonzero(first)[1:] - 1, n_obs - 1]
         lc = all_code[last_obs]
         self.has_carry[lc] = True
         self.last_t[lc] = all_t[last_obs]
-        self.last[lc] = vals[last_obs]
+        self.last[lc] = np.column_stack([v[last_obs] for v in vals])
         self.carry_start[lc] = start[last_obs]
         self.carry_gapseg[lc] = gapseg[last_obs]
         if total:

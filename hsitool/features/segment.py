@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+from collections.abc import Mapping
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -142,11 +143,11 @@ class SegmentWriter:
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="features-parquet")
         self._writes: list[Future[None]] = []
 
-    def _goals(self, arr: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    def _goals(self, arr: Mapping[str, np.ndarray], starts: np.ndarray) -> np.ndarray:
         if self.params.goal_mode == "hindsight":
             return hindsight_goals_segments(arr["x"], arr["y"], starts, self.goals)
-        out = np.empty(len(arr), np.int64)
-        for a, b in itertools.pairwise([*starts.tolist(), len(arr)]):
+        out = np.empty(len(arr["code"]), np.int64)
+        for a, b in itertools.pairwise([*starts.tolist(), len(arr["code"])]):
             code = int(arr["code"][a])
             state = self.online.setdefault(code, OnlineState())
             out[a:b] = online_goals(
@@ -160,10 +161,11 @@ class SegmentWriter:
             )
         return out
 
-    def table(self, arr: np.ndarray) -> pa.Table:
-        """Features of closed segments: ``arr`` sorted by (code, seg, k), whole segments."""
+    def table(self, arr: Mapping[str, np.ndarray]) -> pa.Table:
+        """Features of closed segments: ``arr`` (the sample fields as columns) sorted by
+        (code, seg, k), whole segments."""
         p = self.params
-        n = len(arr)
+        n = len(arr["code"])
         code = arr["code"]
         starts = np.flatnonzero(
             np.r_[True, (code[1:] != code[:-1]) | (arr["seg"][1:] != arr["seg"][:-1])]
@@ -242,15 +244,20 @@ class SegmentWriter:
         return pa.table({f.name: cols[f.name] for f in self.schema}, schema=self.schema)
 
     def add(self, arr: np.ndarray) -> None:
-        """Finish closed segments (whole segments, any order) and queue their rows."""
+        """Finish closed segments (SAMPLE_DTYPE rows, whole segments, any order) and queue
+        their rows."""
         if len(arr) == 0:
             return
-        # (code, k) order is (code, seg, k) order: segments are consecutive in time per agent
+        # (code, k) order is (code, seg, k) order: segments are consecutive in time per agent;
+        # the fields become contiguous columns on the way (faster to compute with)
         key = arr["code"].astype(np.int64) << 40 | arr["k"]
-        order = np.argsort(key, kind="stable")
-        if not np.array_equal(order, np.arange(len(order))):
-            arr = arr[order]
-        table = self.table(arr)
+        names = arr.dtype.names or ()
+        if np.all(key[1:] > key[:-1]):
+            cols = {name: np.ascontiguousarray(arr[name]) for name in names}
+        else:
+            order = np.argsort(key, kind="stable")
+            cols = {name: arr[name][order] for name in names}
+        table = self.table(cols)
         self.rows += table.num_rows
         self.kept += int(np.count_nonzero(table.column("kept").to_numpy(zero_copy_only=False)))
         self._pending.append(table)
