@@ -183,7 +183,8 @@ def compute_features(
     goal_set, goal_source = _resolve_goals(log_path, p, max_gap)
 
     agents_table = AgentTable(p.agents)
-    resampler = Resampler(dt, max_gap, p.max_segment, obstacles=p.scenario == "moving-obstacles")
+    # samples stay small (no obstacle fields) until their time step is final
+    resampler = Resampler(dt, max_gap, p.max_segment, obstacles=False)
     total_rows = int(meta.get("rows_written", "0") or 0)
 
     def cross(final: np.ndarray, eligible: np.ndarray) -> None:

@@ -58,9 +58,14 @@ def annotate_obstacles(
         return
     tree = cKDTree(pts[elig_rows], balanced_tree=False, compact_nodes=False)
     kq = min(2, len(elig_rows))
-    dist, idx = tree.query(pts, k=kq, distance_upper_bound=search_range)
-    dist = dist.reshape(n, kq)
-    idx = idx.reshape(n, kq)
+    # query in time-step order (consecutive queries then visit the same part of the tree:
+    # ~1/3 faster than agent order); each query's answer does not depend on the order
+    qorder = np.argsort(k, kind="stable")
+    qdist, qidx = tree.query(pts[qorder], k=kq, distance_upper_bound=search_range)
+    dist = np.empty((n, kq))
+    idx = np.empty((n, kq), np.intp)
+    dist[qorder] = qdist.reshape(n, kq)
+    idx[qorder] = qidx.reshape(n, kq)
     if kq == 1:
         dist = np.column_stack([dist, np.full(n, np.inf)])
         idx = np.column_stack([idx, np.full(n, len(elig_rows))])

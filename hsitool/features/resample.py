@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["BASE_DTYPE", "SAMPLE_DTYPE", "Resampler", "blank_sample"]
+__all__ = ["BASE_DTYPE", "SAMPLE_DTYPE", "Resampler", "blank_sample", "with_obstacle_fields"]
 
 #: One resampled agent state, with the cross-agent (obstacle / VO) fields filled in later.
 SAMPLE_DTYPE = np.dtype(
@@ -70,6 +70,16 @@ def blank_sample(dtype: np.dtype) -> np.ndarray:
         ):
             rec[name] = np.nan
     return rec
+
+
+def with_obstacle_fields(samples: np.ndarray) -> np.ndarray:
+    """``samples`` (BASE_DTYPE) as SAMPLE_DTYPE rows with the obstacle fields blank."""
+    out = np.empty(len(samples), SAMPLE_DTYPE)
+    blank = blank_sample(SAMPLE_DTYPE)
+    have = set(samples.dtype.names or ())
+    for name in SAMPLE_DTYPE.names or ():
+        out[name] = samples[name] if name in have else blank[name]
+    return out
 
 
 def _group_starts(code: np.ndarray) -> np.ndarray:

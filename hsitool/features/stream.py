@@ -21,7 +21,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
-from hsitool.features.resample import Resampler
+from hsitool.features.resample import SAMPLE_DTYPE, Resampler, with_obstacle_fields
 from hsitool.features.segment import SegmentWriter
 
 __all__ = ["AgentTable", "FeatureStream"]
@@ -179,6 +179,8 @@ class FeatureStream:
         if len(final) == 0:
             return
         if self.cross is not None:
+            if final.dtype != SAMPLE_DTYPE:
+                final = with_obstacle_fields(final)
             self.cross(final, self.agents.eligible)
         keep = self.agents.selected[final["code"]]
         if not keep.all():
