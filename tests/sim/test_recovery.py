@@ -93,8 +93,8 @@ def test_gpdc_over_seeds(scenario: str) -> None:
         extras += len(extra)
         assert auto == set(result.truth["variables"])
         if scenario == "moving-obstacles":
-            # the walkers' positions drive both d_g and the chance of an encounter (a hidden
-            # common cause): GPDC may add d_g <-> risk, never anything else
+            # GPDC adds d_g <-> risk (a regression artefact: d_g is nearly a deterministic
+            # function of lag-1 variables; docs/simulator.md), never anything else
             assert extra <= {("d_g", "risk"), ("risk", "d_g")}
         else:
             assert extra <= {("theta_g", "v"), ("v", "theta_g")}
