@@ -56,13 +56,15 @@ def test_moving_obstacles_vo_matches_and_risk_rises_near_the_robot(tmp_path: Pat
         scenario="moving-obstacles",
         safety_radius=params.get("vo_radius", 0.6),
         eta0=params.get("eta0", 1.5),
+        speed_source="positions",
     )
     f, m = _merge(tmp_path / "f", truth)
     # same cone and range: the VO terms agree with the simulator's on nearly every step (the
-    # simulator's VO uses the velocity of its structural step, which can differ slightly)
-    assert (m.inside_vo == m.inside_vo_true).mean() > 0.98 and m.inside_vo.any()
+    # simulator's VO uses the backward position difference over the step as the velocity,
+    # which is what the features take from positions: they agree on every step)
+    assert (m.inside_vo == m.inside_vo_true).mean() > 0.99 and m.inside_vo.any()
     close = np.isclose(m.d_op, m.d_op_true, atol=0.05) & np.isclose(m.d_bp, m.d_bp_true, atol=0.05)
-    assert close.mean() > 0.95
+    assert close.mean() > 0.99
     within = m.obstacle_dist_true < 10.0  # our search range (obstacle_range) is 10 m
     assert np.allclose(m.obstacle_dist[within], m.obstacle_dist_true[within])
     assert m.obstacle_dist[~within].isna().all()
