@@ -102,18 +102,24 @@ def screenshot(
             raise VizError(f"cannot start a headless Rerun viewer ({err})") from err
     try:
         _wait_up(viewer, timeout)
-        viewer.open(str(rrd))
-        line = _wait_loaded(viewer, timeline, timeout)
+        # the 0.41 viewer now and then fails to load a file through its viewer catalog
+        # ("Data source finished without loading a recording"): open it again
+        for _attempt in range(3):
+            viewer.open(str(rrd))
+            loaded, line = _wait_loaded(viewer, timeline, timeout)
+            if loaded:
+                break
+        else:
+            raise VizError(f"{rrd}: the viewer failed to load the recording (3 attempts)")
         time.sleep(settle)
         if line is not None:
-            t = at if at is not None else None
             if line.time_type == "sequence":
                 mid = (line.start + line.end) // 2
                 viewer.set_time(
-                    timeline, sequence=int(t) if t is not None else mid, play_state="paused"
+                    timeline, sequence=int(at) if at is not None else mid, play_state="paused"
                 )
             else:
-                seconds = t if t is not None else (line.start + line.end) / 2e9
+                seconds = at if at is not None else (line.start + line.end) / 2e9
                 kw = (
                     {"timestamp": seconds}
                     if line.time_type == "timestamp"
@@ -147,20 +153,23 @@ def _wait_up(viewer: Any, timeout: float) -> None:
             time.sleep(0.3)
 
 
-def _wait_loaded(viewer: Any, timeline: str, timeout: float) -> Any:
-    """Wait until the opened recording reports its timelines; return ``timeline``'s entry."""
+def _wait_loaded(viewer: Any, timeline: str, timeout: float) -> tuple[bool, Any]:
+    """Wait for the opened file: ``(loaded, timeline entry or None)``; ``(False, None)`` when
+    the viewer settles without any recording (a failed load)."""
     deadline = time.monotonic() + timeout
-    loaded_at: float | None = None
+    settled_at: float | None = None
     while True:
         state = viewer.get_state()
-        if not state.loading and state.recordings:
+        if state.loading:
+            settled_at = None
+        else:
             for rec in state.recordings:
                 for line in rec.timelines:
                     if line.name == timeline:
-                        return line
-            loaded_at = loaded_at or time.monotonic()
-            if time.monotonic() - loaded_at > 3.0:  # loaded, but without that timeline
-                return None
+                        return True, line
+            settled_at = settled_at or time.monotonic()
+            if time.monotonic() - settled_at > 3.0:
+                return bool(state.recordings), None
         if time.monotonic() > deadline:
             raise VizError(f"the viewer did not load the recording within {timeout:.0f} s")
         time.sleep(0.2)

@@ -36,6 +36,15 @@ def _count(img: np.ndarray, region: tuple[float, float, float, float], rgb: tupl
     return int((np.abs(sub - np.array(rgb[:3])).max(axis=2) <= 25).sum())
 
 
+def _load_failed(img: np.ndarray) -> bool:
+    """No view drew anything: neither the robot nor a graph node nor a human."""
+    colours = [ROBOT_COLOUR, *HUMAN_PALETTE[:2]]
+    return (
+        sum(_count(img, WORLD, c) for c in colours) == 0
+        and _count(img, GRAPH, VARIABLE_COLOURS["v"]) == 0
+    )
+
+
 def _check_picture(png: Path) -> None:
     img = _pixels(png)
     assert img.std() > 10 and len(np.unique(img.reshape(-1, 3), axis=0)) > 200, "blank picture"
@@ -63,9 +72,15 @@ def test_rerun_cli_headless_screenshot(
     """`rerun FILE --headless --screenshot-to PNG --window-size 1280x720 --renderer vulkan`."""
     png = tmp_path / "shot.png"
     env = dict(rerun_env, VK_ICD_FILENAMES=str(LAVAPIPE_ICD))
-    res = cli_screenshot(recording, png, size="1280x720", env=env)
-    assert res.returncode == 0, res.stderr[-2000:]
-    assert png.is_file()
+    # rerun 0.41's viewer now and then fails to load a file through its "viewer catalog"
+    # ("Data source finished without loading a recording": an empty page); such a picture,
+    # and only such, is taken again
+    for _attempt in range(3):
+        res = cli_screenshot(recording, png, size="1280x720", env=env)
+        assert res.returncode == 0, res.stderr[-2000:]
+        assert png.is_file()
+        if not _load_failed(_pixels(png)):
+            break
     _check_picture(png)
 
 
