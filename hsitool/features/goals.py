@@ -162,7 +162,10 @@ def hindsight_goals_segments(
     keep = np.ones(len(hit), bool)
     keep[1:] = (hs[1:] != hs[:-1]) | (hg[1:] != hg[:-1])
     entry_at, entry_goal, entry_seg = hit[keep], hg[keep], hs[keep]
-    pos = np.searchsorted(entry_at, np.arange(n), side="left")
+    # pos[i]: the number of entries before row i (= searchsorted(entry_at, i, "left"))
+    marks = np.zeros(n, np.int64)
+    marks[entry_at] = 1
+    pos = np.cumsum(marks) - marks
     nxt = np.minimum(pos, len(entry_at) - 1)
     prv = np.maximum(pos - 1, 0)
     use_next = (pos < len(entry_at)) & (entry_seg[nxt] == seg_of)

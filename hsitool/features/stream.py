@@ -151,14 +151,15 @@ class FeatureStream:
         self.raw = []
         cols = {k: np.concatenate([r[k] for r in raw]) for k in raw[0]}
         code = cols["code"]
-        uniq, first = np.unique(code, return_index=True)
-        new = ~self.seen[uniq]
-        if new.any():
-            src = np.isfinite(cols["vx"][first[new]]) & np.isfinite(cols["vy"][first[new]])
+        fresh = np.flatnonzero(~self.seen[code])  # rows of agents seen for the first time
+        if len(fresh):
+            new_codes, at = np.unique(code[fresh], return_index=True)
+            first = fresh[at]  # each new agent's first row
+            src = np.isfinite(cols["vx"][first]) & np.isfinite(cols["vy"][first])
             if self.speed_source != "auto":
                 src[:] = self.speed_source == "source"
-            self.resampler.set_source_mode(uniq[new], src)
-            self.seen[uniq[new]] = True
+            self.resampler.set_source_mode(new_codes, src)
+            self.seen[new_codes] = True
         samples = self.resampler.push(code, cols["t"], cols["x"], cols["y"], cols["vx"], cols["vy"])
         t_read = float(cols["t"][-1])
         if self.cross is None:  # no cross-agent step: samples need not wait for their time step
