@@ -3,7 +3,9 @@
 Generates a log of N agent-states (default 1 M): many agents walking between goals at 10 Hz,
 entering and leaving over time, then in one run times (1) reading every batch with
 ``read_tracks`` and (2) ``compute_features`` for both scenarios, and prints rows/s and the ratio
-(goal: features >= 0.5x the read throughput).
+(goal: features >= 0.5x the read throughput). Each is run ``--repeat`` times and the best
+wall time and the best CPU time (process time, the Parquet writer thread included) are
+reported: on a shared machine the CPU ratio is the steadier figure.
 
     OMP_NUM_THREADS=1 python bench/bench_features.py --rows 1000000 --agents 2000
 """
@@ -11,14 +13,17 @@ entering and leaving over time, then in one run times (1) reading every batch wi
 from __future__ import annotations
 
 import argparse
+import functools
+import shutil
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
 
-from hsitool.features import compute_features
+from hsitool.features import FeaturesSummary, compute_features
 from hsitool.ingest import SourceInfo, TrackWriter, read_tracks
 
 GOALS = [
@@ -71,32 +76,49 @@ def generate(path: Path, rows: int, agents: int, rate: float = 10.0, seed: int =
             w.write_batch(batch)
 
 
+def _timed(fn: Callable[[], object]) -> tuple[float, float, object]:
+    """(wall seconds, CPU seconds of the process incl. its threads, result) of ``fn()``."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    out = fn()
+    return time.perf_counter() - wall, time.process_time() - cpu, out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--rows", type=int, default=1_000_000)
     ap.add_argument("--agents", type=int, default=2000)
-    ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--repeat", type=int, default=2, help="runs of each; the best is reported")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "bench.mcap"
         generate(log, args.rows, args.agents)
-        best_read = float("inf")
-        n = 0
-        for _ in range(args.repeat):
-            start = time.perf_counter()
-            n = sum(b.num_rows for b in read_tracks(log))
-            best_read = min(best_read, time.perf_counter() - start)
-        print(f"read_tracks: {n} rows in {best_read:.2f} s = {n / best_read:,.0f} rows/s")
+        # one small run first, so that imports (scipy.spatial, pandas via pyarrow) are not timed
+        compute_features(log, Path(tmp) / "warm-up", scenario="moving-obstacles", rate=0.5)
+        reads = [
+            _timed(lambda: sum(b.num_rows for b in read_tracks(log))) for _ in range(args.repeat)
+        ]
+        r_wall, r_cpu = min(r[0] for r in reads), min(r[1] for r in reads)
+        n = reads[0][2]
+        assert isinstance(n, int)
+        print(
+            f"read_tracks: {n} rows in {r_wall:.2f} s (CPU {r_cpu:.2f} s) = "
+            f"{n / r_wall:,.0f} rows/s"
+        )
         for scenario in ("human-goal", "moving-obstacles"):
-            best = float("inf")
+            out = Path(tmp) / f"f-{scenario}"
+            runs = []
             for _ in range(args.repeat):
-                start = time.perf_counter()
-                s = compute_features(log, Path(tmp) / f"f-{scenario}", scenario=scenario)
-                best = min(best, time.perf_counter() - start)
+                shutil.rmtree(out, ignore_errors=True)
+                run = functools.partial(compute_features, log, out, scenario=scenario)
+                runs.append(_timed(run))
+            wall, cpu = min(r[0] for r in runs), min(r[1] for r in runs)
+            s = runs[0][2]
+            assert isinstance(s, FeaturesSummary)
             print(
                 f"features {scenario}: {s.rows_read} rows ({s.samples} samples, {s.segments} "
-                f"segments) in {best:.2f} s = {s.rows_read / best:,.0f} rows/s; "
-                f"ratio to read {best_read / best:.2f}x (goal >= 0.5x)"
+                f"segments) in {wall:.2f} s (CPU {cpu:.2f} s) = {s.rows_read / wall:,.0f} "
+                f"rows/s; ratio to read {r_wall / wall:.2f}x wall, {r_cpu / cpu:.2f}x CPU "
+                "(goal >= 0.5x)"
             )
 
 
