@@ -14,7 +14,15 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["BASE_DTYPE", "SAMPLE_DTYPE", "Resampler", "blank_sample", "with_obstacle_fields"]
+__all__ = [
+    "BASE_DTYPE",
+    "SAMPLE_DTYPE",
+    "Resampler",
+    "blank_sample",
+    "concat_rows",
+    "take_rows",
+    "with_obstacle_fields",
+]
 
 #: One resampled agent state, with the cross-agent (obstacle / VO) fields filled in later.
 SAMPLE_DTYPE = np.dtype(
@@ -70,6 +78,25 @@ def blank_sample(dtype: np.dtype) -> np.ndarray:
         ):
             rec[name] = np.nan
     return rec
+
+
+def take_rows(arr: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """``arr[rows]`` for a structured array (index or boolean ``rows``), copied as raw records:
+    NumPy's field-wise copy of structured items is ~10x slower."""
+    if rows.dtype == np.bool_:
+        rows = np.flatnonzero(rows)
+    out: np.ndarray = arr.take(rows)
+    return out
+
+
+def concat_rows(parts: list[np.ndarray]) -> np.ndarray:
+    """``np.concatenate(parts)`` for structured arrays of one dtype, as raw records."""
+    if len(parts) == 1:
+        return parts[0]
+    dtype = parts[0].dtype
+    raw = np.dtype((np.void, dtype.itemsize))
+    out: np.ndarray = np.concatenate([p.view(raw) for p in parts]).view(dtype)
+    return out
 
 
 def with_obstacle_fields(samples: np.ndarray) -> np.ndarray:

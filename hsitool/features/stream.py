@@ -21,7 +21,13 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
-from hsitool.features.resample import SAMPLE_DTYPE, Resampler, with_obstacle_fields
+from hsitool.features.resample import (
+    SAMPLE_DTYPE,
+    Resampler,
+    concat_rows,
+    take_rows,
+    with_obstacle_fields,
+)
 from hsitool.features.segment import SegmentWriter
 
 __all__ = ["AgentTable", "FeatureStream"]
@@ -166,13 +172,13 @@ class FeatureStream:
             self._finalise(samples)
             self._flush(t_read)
             return
-        pool = np.concatenate([self.pool, samples]) if len(self.pool) else samples
+        pool = concat_rows([self.pool, samples]) if len(self.pool) else samples
         rel = t_read - (self.resampler.origin or 0.0)
         k_final = math.floor((rel - self.resampler.max_gap) / self.resampler.dt - 1e-6)
         is_final = pool["k"] <= k_final
         if is_final.any():
-            self._finalise(pool[is_final])
-            pool = pool[~is_final]
+            self._finalise(take_rows(pool, is_final))
+            pool = take_rows(pool, ~is_final)
         self.pool = pool
         self._flush(t_read)
 
@@ -185,7 +191,7 @@ class FeatureStream:
             self.cross(final, self.agents.eligible)
         keep = self.agents.selected[final["code"]]
         if not keep.all():
-            final = final[keep]
+            final = take_rows(final, keep)
         if len(final):
             self.waiting.append(_Waiting(final))
 
@@ -213,9 +219,9 @@ class FeatureStream:
                 still.append(w)
                 continue
             if n_closed == w.n_alive:
-                done.append(w.arr if w.alive is None else w.arr[closed])
+                done.append(w.arr if w.alive is None else take_rows(w.arr, closed))
                 continue
-            done.append(w.arr[closed])
+            done.append(take_rows(w.arr, closed))
             w.alive = ~closed if w.alive is None else w.alive & ~closed
             w.n_alive -= n_closed
             if 2 * w.n_alive < len(w.arr):
@@ -224,10 +230,10 @@ class FeatureStream:
         if len(still) > 32:
             for w in still:
                 w.compact()
-            still = [_Waiting(np.concatenate([w.arr for w in still]))]
+            still = [_Waiting(concat_rows([w.arr for w in still]))]
         self.waiting = still
         if done:
-            self.writer.add(np.concatenate(done) if len(done) > 1 else done[0])
+            self.writer.add(concat_rows(done))
 
 
 class _Waiting:
@@ -246,6 +252,10 @@ class _Waiting:
 
     def compact(self) -> None:
         if self.alive is not None:
-            keep = self.alive
-            self.arr, self.code, self.seg = self.arr[keep], self.code[keep], self.seg[keep]
+            rows = np.flatnonzero(self.alive)
+            self.arr, self.code, self.seg = (
+                take_rows(self.arr, rows),
+                self.code[rows],
+                self.seg[rows],
+            )
             self.alive = None
