@@ -227,8 +227,8 @@ def predict(
         )
         if zero:
             note = (
-                f"{v}: mean of the actual values ({np.mean(actual):.4g}) is near zero or negative "
-                f"against their spread ({np.std(actual):.4g}); its NMAE is not meaningful"
+                f"{v}: mean of the actual values ({np.mean(actual):.4g}) is small against their "
+                f"spread (std {np.std(actual):.4g}) or negative; its NMAE is not meaningful"
             )
             log.warning(note)
             notes.append(note)

@@ -126,7 +126,7 @@ def test_near_zero_mean_is_flagged() -> None:
     )
     result = predict(table, _graph([], auto=NAMES), max_train=100)
     assert result.variables["theta_g"].near_zero_mean
-    assert any("theta_g: mean of the actual values" in n for n in result.notes)
+    assert any(n.startswith("theta_g: mean of the actual values") for n in result.notes)
 
 
 @pytest.mark.parametrize(
