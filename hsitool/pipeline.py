@@ -284,7 +284,7 @@ def _write_report(
     seconds: Mapping[str, float],
 ) -> None:
     from hsitool.atomic import atomic_write_text
-    from hsitool.causal.report import trace_name
+    from hsitool.causal.report import lag_text, trace_name
 
     table = _table_lines((path.parent / "predict" / "metrics.md").read_text())
     links = "\n".join(
@@ -302,7 +302,7 @@ def _write_report(
         "",
         f"- ingest: {ingest_line} -> [log.mcap](log.mcap)",
         f"- features: {features_line}",
-        f"- discover: PCMCI `{graph.test}`, lag {graph.tau_min}..{graph.tau_max}, alpha "
+        f"- discover: PCMCI `{graph.test}`, {lag_text(graph.tau_min, graph.tau_max)}, alpha "
         f"{graph.alpha}, on {data.get('n_samples')} samples in {data.get('n_series')} series "
         f"([graph.json](graph/graph.json), [summary](graph/graph.md))",
         f"- predict: GPR `{prediction.params['gp']}`, split {prediction.split['train_fraction']} "

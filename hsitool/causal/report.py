@@ -15,7 +15,7 @@ from hsitool.causal.graph import CausalGraph
 if TYPE_CHECKING:
     from hsitool.causal.predict import PredictionResult
 
-__all__ = ["graph_markdown", "metrics_markdown", "trace_name", "write_prediction"]
+__all__ = ["graph_markdown", "lag_text", "metrics_markdown", "trace_name", "write_prediction"]
 
 _UNSAFE = re.compile(r"[^A-Za-z0-9._-]")
 
@@ -30,6 +30,11 @@ def _conf(value: float | None) -> str:
     return "-" if value is None else f"{value:.2f}"
 
 
+def lag_text(tau_min: int, tau_max: int) -> str:
+    """``"lag 1"`` or ``"lags 1..3"``."""
+    return f"lag {tau_min}" if tau_min == tau_max else f"lags {tau_min}..{tau_max}"
+
+
 def graph_markdown(graph: CausalGraph) -> str:
     """A short summary of a discovered graph."""
     p = graph.params
@@ -37,8 +42,8 @@ def graph_markdown(graph: CausalGraph) -> str:
     lines = [
         "# Causal graph",
         "",
-        f"PCMCI with `{graph.test}`, lags {graph.tau_min}..{graph.tau_max}, alpha {graph.alpha}, "
-        f"pc_alpha {p.get('pc_alpha')}; variables: {', '.join(graph.variables)}.",
+        f"PCMCI with `{graph.test}`, {lag_text(graph.tau_min, graph.tau_max)}, "
+        f"alpha {graph.alpha}, pc_alpha {p.get('pc_alpha')}; variables: {', '.join(graph.variables)}.",
         f"Data: {data.get('n_samples', '?')} samples in {data.get('n_series', '?')} series "
         f"from {data.get('n_agents', '?')} agent(s)"
         + (f"; dropped {data['dropped']}" if data.get("dropped") else "")
@@ -107,7 +112,7 @@ def metrics_markdown(result: PredictionResult) -> str:
         "# Prediction: causal vs non-causal GPR",
         "",
         f"NMAE = mean|y - yhat| / mean(y) on the test part, {s['horizon']}-step-ahead "
-        f"(GP `{result.params['gp']}`, lags 1..{s['lags']}).",
+        f"(GP `{result.params['gp']}`, inputs at {lag_text(1, s['lags'])}).",
         "",
         head,
         rule,
