@@ -43,7 +43,8 @@ def graph_markdown(graph: CausalGraph) -> str:
         "# Causal graph",
         "",
         f"PCMCI with `{graph.test}`, {lag_text(graph.tau_min, graph.tau_max)}, "
-        f"alpha {graph.alpha}, pc_alpha {p.get('pc_alpha')}; variables: {', '.join(graph.variables)}.",
+        f"alpha {graph.alpha}, pc_alpha {p.get('pc_alpha')}; "
+        f"variables: {', '.join(graph.variables)}.",
         f"Data: {data.get('n_samples', '?')} samples in {data.get('n_series', '?')} series "
         f"from {data.get('n_agents', '?')} agent(s)"
         + (f"; dropped {data['dropped']}" if data.get("dropped") else "")
