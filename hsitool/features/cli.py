@@ -52,7 +52,10 @@ def features(
     speed_source: Annotated[
         str, typer.Option(help="v from positions (median filter), source velocity, or auto.")
     ] = "auto",
-    median_window: Annotated[int, typer.Option(help="Median filter length [samples] for v.")] = 10,
+    median_window: Annotated[
+        int | None,
+        typer.Option(help="Median filter length [samples] for v (default: 0.1 s of samples)."),
+    ] = None,
     subsample: Annotated[
         str,
         typer.Option(

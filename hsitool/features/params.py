@@ -97,6 +97,9 @@ def _choice(name: str, value: str, options: Sequence[str]) -> str:
     return value
 
 
+MEDIAN_SECONDS = 0.1
+
+
 @dataclass(frozen=True)
 class FeatureParams:
     """Every parameter of :func:`hsitool.features.compute_features` (recorded in the manifest).
@@ -117,7 +120,7 @@ class FeatureParams:
     max_gap: float | None = None
     max_segment: int = 100_000
     speed_source: str = "auto"
-    median_window: int = 10
+    median_window: int | None = None
     subsample: str = "none"
     agents: tuple[str, ...] | None = None
     chunk_rows: int = 65_536
@@ -145,7 +148,11 @@ class FeatureParams:
             raise FeaturesError("--max-gap must be a positive number of seconds")
         if not (self.block_seconds > 0 and math.isfinite(self.block_seconds)):
             raise FeaturesError("block_seconds must be a positive number")
-        if self.max_segment < 2 or self.chunk_rows < 1 or self.median_window < 1:
+        if (
+            self.max_segment < 2
+            or self.chunk_rows < 1
+            or (self.median_window is not None and self.median_window < 1)
+        ):
             raise FeaturesError("max_segment >= 2, chunk_rows >= 1, median_window >= 1")
         object.__setattr__(self, "steps", parse_subsample(self.subsample))
 
@@ -155,8 +162,13 @@ class FeatureParams:
         return SCENARIO_VARIABLES[self.scenario]
 
     def resolved(self, rate: float, max_gap: float) -> FeatureParams:
-        """A copy with the rate and gap bound fixed."""
-        return dataclasses.replace(self, rate=rate, max_gap=max_gap)
+        """A copy with the rate, gap bound and median window fixed.
+
+        The default median window spans 0.1 s, the authors' 10 samples at THÖR's 100 Hz, in
+        samples of the analysis rate (1, i.e. no filter, at 5 or 10 Hz).
+        """
+        window = self.median_window or max(1, round(MEDIAN_SECONDS * rate))
+        return dataclasses.replace(self, rate=rate, max_gap=max_gap, median_window=window)
 
     def to_json(self) -> dict[str, Any]:
         """Parameters as plain JSON values (for the manifest)."""

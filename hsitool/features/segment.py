@@ -185,8 +185,10 @@ class SegmentWriter:
         raw_speed = np.hypot(arr["vx"], arr["vy"])
         v = raw_speed
         positions = ~self.resampler.use_source[code]
-        if p.median_window > 1 and positions.any():
-            v = np.where(positions, median_filter_segments(raw_speed, starts, p.median_window), v)
+        if (p.median_window or 1) > 1 and positions.any():
+            v = np.where(
+                positions, median_filter_segments(raw_speed, starts, p.median_window or 1), v
+            )
         take_code = pa.array(code.astype(np.int64))
         ids, kinds = self.agents.arrays()
         cols: dict[str, Any] = {

@@ -19,6 +19,7 @@ from hsitool.features.goals import (
     read_goal_csv,
 )
 from hsitool.features.kinematics import median_filter
+from hsitool.manifest import read_manifest
 
 GOALS = GoalSet(
     ("A", "B", "C"),
@@ -114,11 +115,13 @@ def test_speed_median_filter_and_source_velocity(log_factory, tmp_path: Path) ->
     x = t.copy()
     x[50:] += 0.5  # one 0.5 m jump: a single 6 m/s spike in the position differences
     log = log_factory({"a": {"t": t, "x": x, "y": 0 * t}})
-    compute_features(log, tmp_path / "f")
+    compute_features(log, tmp_path / "f", median_window=10)
     v = load_features(tmp_path / "f").column("v").to_numpy()
     assert v.max() == pytest.approx(1.0)  # the 10-sample median removes the spike
-    compute_features(log, tmp_path / "g", median_window=1)
+    # the default window spans 0.1 s: one sample at this 10 Hz log, so no filtering
+    compute_features(log, tmp_path / "g")
     assert load_features(tmp_path / "g").column("v").to_numpy().max() == pytest.approx(6.0)
+    assert read_manifest(tmp_path / "g")["params"]["median_window"] == 1
     # a source velocity column is used as is when present
     log2 = log_factory(
         {"a": {"t": t, "x": t, "y": 0 * t, "vx": np.full(len(t), 1.3), "vy": np.zeros(len(t))}}

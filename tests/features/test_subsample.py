@@ -85,7 +85,7 @@ def test_entropy_modes_end_to_end_respect_the_threshold(log_factory, tmp_path: P
         ("static:10+entropy-dynamic:20,0.05", 0.05),
     ):
         out = tmp_path / spec.replace(":", "_").replace(",", "_").replace("+", "_")
-        s = compute_features(log, out, subsample=spec)
+        s = compute_features(log, out, subsample=spec, median_window=10)
         rep = load_report(out)
         assert 0 < s.kept < s.samples
         last = rep[rep.step == rep.step.max()]
