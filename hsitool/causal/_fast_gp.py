@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 __all__ = [
     "GPHyper",
     "HyperSpace",
+    "farthest_points",
     "fit_hyper",
     "log_marginal_likelihood",
     "mean_weights",
@@ -81,6 +82,26 @@ def subsample_index(n: int, size: int, seed: int) -> NDArray[np.intp]:
         return np.arange(n)
     rng = np.random.default_rng(seed)
     return np.sort(rng.choice(n, size=size, replace=False))
+
+
+def farthest_points(z: FloatArray, size: int, seed: int) -> NDArray[np.intp]:
+    """Indices of ``size`` rows of ``z`` chosen by farthest-point sampling (seeded start).
+
+    Covers the input space evenly (Nyström landmarks that leave no region of the inputs far
+    from every inducing point); O(n * size * d).
+    """
+    n = z.shape[0]
+    if size >= n:
+        return np.arange(n)
+    rng = np.random.default_rng(seed)
+    chosen = np.empty(size, dtype=np.intp)
+    chosen[0] = int(rng.integers(n))
+    dist = ((z - z[chosen[0]]) ** 2).sum(1)
+    for k in range(1, size):
+        nxt = int(np.argmax(dist))
+        chosen[k] = nxt
+        np.minimum(dist, ((z - z[nxt]) ** 2).sum(1), out=dist)
+    return np.sort(chosen)
 
 
 def _lml_and_grad(

@@ -10,7 +10,8 @@ matrix); this estimator
 1. fits the hyper-parameters by maximum marginal likelihood (same start, bounds and
    optimiser as scikit-learn) on a seeded random subsample of ``n_hyper`` training points, then
 2. conditions on all training points: exactly (Cholesky) when ``n <= exact_max``, otherwise by
-   the subset-of-regressors / Nyström approximation with ``n_inducing`` seeded inducing points,
+   the subset-of-regressors / Nyström approximation with ``n_inducing`` inducing points chosen
+   by farthest-point sampling in the length-scale-scaled inputs (seeded start),
    O(n m²) time and O(n m) memory.
 
 Example:
@@ -33,6 +34,7 @@ from sklearn.base import BaseEstimator, RegressorMixin
 from hsitool.causal._fast_gp import (
     GPHyper,
     HyperSpace,
+    farthest_points,
     fit_hyper,
     mean_weights,
     rbf,
@@ -111,7 +113,9 @@ class FastGPRegressor(RegressorMixin, BaseEstimator):  # type: ignore[misc]
             self.basis_ = x.copy()
             self.weights_ = mean_weights(x, yn, self.hyper_, None)
         else:
-            self.basis_ = x[subsample_index(n, int(self.n_inducing), int(self.seed) + 1)]
+            ls = np.asarray(self.hyper_.length_scale)
+            pick = farthest_points(x / ls, int(self.n_inducing), int(self.seed) + 1)
+            self.basis_ = x[pick]
             self.weights_ = mean_weights(x, yn, self.hyper_, self.basis_)
         self.n_train_ = n
         self.n_features_in_ = x.shape[1]

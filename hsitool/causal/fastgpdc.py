@@ -39,6 +39,7 @@ from hsitool.atomic import atomic_path
 from hsitool.causal._fast_dcor import distance_correlation_rows, trafo2uniform
 from hsitool.causal._fast_gp import (
     GPHyper,
+    farthest_points,
     fit_hyper,
     log_marginal_likelihood,
     mean_weights,
@@ -75,7 +76,8 @@ def gp_residuals(
 
     ``z`` has shape (T, d), ``y`` shape (T,). Hyper-parameters are fitted on a seeded
     subsample of ``n_hyper`` points; the mean is exact for ``T <= exact_max`` and a Nyström
-    (subset-of-regressors) approximation with ``n_inducing`` seeded inducing points otherwise.
+    (subset-of-regressors) approximation with ``n_inducing`` inducing points otherwise, chosen
+    by farthest-point sampling (seeded start) in the length-scale-scaled inputs.
     """
     t = y.shape[0]
     idx = subsample_index(t, n_hyper, seed)
@@ -85,7 +87,7 @@ def gp_residuals(
         # sklearn's predict at training points omits the white-noise term: mean = K_rbf w
         resid = hyper.noise * w
         return resid, hyper
-    ind = z[subsample_index(t, n_inducing, seed + 1)]
+    ind = z[farthest_points(z / hyper.length_scale, n_inducing, seed + 1)]
     w = mean_weights(z, y, hyper, ind)
     mean = np.empty(t)
     step = 8192  # bound the (T, m) kernel block
