@@ -105,10 +105,18 @@ def _stage_viz(
     predictions: Path,
     params: Mapping[str, Any],
 ) -> Path | None:
-    """VIZ STAGE (placeholder, wired by the lead): write OUT_DIR/recording.rrd with
-    ``hsitool.viz.write_recording(log_path, out_dir / "recording.rrd", features=features,
-    graph=graph_json, predictions=predictions)`` and return its path. Does nothing yet."""
-    return None
+    """Write OUT_DIR/recording.rrd: the log, its features, the graph and the predictions."""
+    if not params.get("viz", True):
+        return None
+    from hsitool.viz import write_recording
+
+    return write_recording(
+        log_path,
+        out_dir / "recording.rrd",
+        features=features,
+        graph=graph_json,
+        predictions=predictions,
+    )
 
 
 def run_pipeline(
@@ -137,6 +145,7 @@ def run_pipeline(
     max_train: int | None = 500,
     gp: str = "exact",
     seed: int = 0,
+    viz: bool = True,
     ingest_options: Mapping[str, Any] | None = None,
     features_options: Mapping[str, Any] | None = None,
 ) -> PipelineResult:
@@ -232,8 +241,9 @@ def run_pipeline(
         "max_train": max_train,
         "gp": gp,
         "seed": seed,
+        "viz": viz,
     }
-    viz = _stage_viz(
+    recording = _stage_viz(
         log_path,
         out,
         features=features,
@@ -243,9 +253,18 @@ def run_pipeline(
     )
     lap("viz")
     report = out / "report.md"
-    _write_report(report, params, ingest_line, fsum.line(), graph, prediction, viz, seconds)
+    _write_report(report, params, ingest_line, fsum.line(), graph, prediction, recording, seconds)
     return PipelineResult(
-        out, log_path, features, graph_dir, predict_dir, report, graph, prediction, viz, seconds
+        out,
+        log_path,
+        features,
+        graph_dir,
+        predict_dir,
+        report,
+        graph,
+        prediction,
+        recording,
+        seconds,
     )
 
 
@@ -307,7 +326,7 @@ def _write_report(
         f"([graph.json](graph/graph.json), [summary](graph/graph.md))",
         f"- predict: GPR `{prediction.params['gp']}`, split {prediction.split['train_fraction']} "
         f"per series, horizon {prediction.split['horizon']} ([metrics.json](predict/metrics.json))",
-        f"- viz: {f'[{viz.name}]({viz.name})' if viz else 'not run'}",
+        "- viz: " + (f"[{viz.name}]({viz.name}), view: `rerun {viz.name}`" if viz else "not run"),
         "",
         "## Causal graph",
         "",
@@ -386,8 +405,11 @@ def pipeline_cmd(
     ] = 500,
     gp: Annotated[str, typer.Option("--gp", help="exact | fast.")] = "exact",
     seed: Annotated[int, typer.Option("--seed", help="Random seed.")] = 0,
+    viz: Annotated[
+        bool, typer.Option("--viz/--no-viz", help="Write recording.rrd (Rerun).")
+    ] = True,
 ) -> None:
-    """Run ingest -> features -> discover -> predict on one log and write report.md.
+    """Run ingest -> features -> discover -> predict -> viz on one log and write report.md.
 
     Example: hsitool pipeline sample_logs/human_goal_thor.tsv --format thor -o out/
     """
@@ -419,6 +441,7 @@ def pipeline_cmd(
         max_train=max_train or None,
         gp=gp,
         seed=seed,
+        viz=viz,
     )
     m = result.prediction.mean
     typer.echo(

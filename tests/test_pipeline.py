@@ -65,10 +65,10 @@ def test_pipeline_on_simulator_mcap(tmp_path: Path, scenario: str, variables: li
     log = _sim_mcap(scenario, tmp_path / "sim.mcap")
     out = tmp_path / "out"
     result = run_pipeline(
-        log, out, fmt="mcap", scenario=scenario, test="parcorr", max_train=200, seed=1
+        log, out, fmt="mcap", scenario=scenario, test="parcorr", max_train=200, seed=1, viz=False
     )
     metrics = _check_artefacts(out, variables)
-    assert result.viz is None  # viz stage not wired yet
+    assert result.viz is None and not (out / "recording.rrd").exists()  # --no-viz
     assert result.graph.params["seed"] == 1 and metrics["params"]["seed"] == 1  # type: ignore[index]
     assert set(result.seconds) == {"ingest", "features", "discover", "predict", "viz"}
 
@@ -118,6 +118,19 @@ def test_pipeline_cli_on_sample_logs(
     assert proc.returncode == 0, proc.stderr
     assert "mean NMAE causal" in proc.stdout
     _check_artefacts(out, variables)
+    _check_recording(out / "recording.rrd", variables)
+
+
+def _check_recording(rrd: Path, variables: list[str]) -> None:
+    """The pipeline's recording holds the world, the series and the graph (Rerun's reader)."""
+    assert "(recording.rrd)" in (rrd.parent / "report.md").read_text()
+    from rerun.chunk import RrdReader
+
+    paths = {str(chunk.entity_path) for chunk in RrdReader(rrd).store().stream()}
+    assert any(p.startswith("/world/agents/") for p in paths), sorted(paths)[:20]
+    assert any(p.startswith("/causal/graph") for p in paths)
+    for var in variables:
+        assert any(p.startswith("/series/") and p.endswith(f"/{var}") for p in paths), var
 
 
 def test_pipeline_bad_format_is_one_line_error(tmp_path: Path) -> None:
