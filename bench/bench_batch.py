@@ -43,6 +43,7 @@ def main() -> None:
     ap.add_argument("--agents", type=int, default=9)
     ap.add_argument("--duration", type=float, default=1800.0)
     ap.add_argument("--stages", default="ingest,features")
+    ap.add_argument("--repeat", type=int, default=1, help="alternating runs; best counts")
     args = ap.parse_args()
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     with tempfile.TemporaryDirectory(prefix="bench_batch_") as tmp:
@@ -63,12 +64,12 @@ def main() -> None:
         )
         times: dict[int, float] = {}
         starts: dict[int, float] = {}
-        for workers in (1, 2):
+        for workers in (1, 2) * args.repeat:  # alternating; the best run of each counts
             load = os.getloadavg()[0]
             t0 = time.perf_counter()
             with open_client(workers=workers, scheduler=None, n_tasks=args.logs) as (client, _):
                 client.run(_warm_up)  # first imports, as on a cluster that has run before
-                starts[workers] = time.perf_counter() - t0
+                start = time.perf_counter() - t0
                 t1 = time.perf_counter()
                 summary = run(
                     inputs,
@@ -80,19 +81,21 @@ def main() -> None:
                     stage_options=options,
                     pool=False,
                 )
-                times[workers] = time.perf_counter() - t1
+                took = time.perf_counter() - t1
             if not summary.ok:
                 raise SystemExit(f"batch failed: {[r.error for r in summary.logs if r.error]}")
             busy = sum(r.seconds for r in summary.logs)
             print(
-                f"{workers} worker(s): {times[workers]:6.1f} s batch + {starts[workers]:4.1f} s "
+                f"{workers} worker(s): {took:6.1f} s batch + {start:4.1f} s "
                 f"cluster start and imports, {busy:6.1f} s in tasks, "
-                f"{rows / times[workers]:,.0f} rows/s; load average before {load:.1f}"
+                f"{rows / took:,.0f} rows/s; load average before {load:.1f}"
             )
+            times[workers] = min(took, times.get(workers, took))
+            starts[workers] = min(start, starts.get(workers, start))
         total = {w: times[w] + starts[w] for w in times}
         print(
-            f"with cluster start-up: {total[1]:.1f} s vs {total[2]:.1f} s, "
-            f"{total[1] / total[2]:.2f}x"
+            f"best: {times[1]:.1f} s vs {times[2]:.1f} s; with cluster start-up: "
+            f"{total[1]:.1f} s vs {total[2]:.1f} s, {total[1] / total[2]:.2f}x"
         )
         print(
             f"speed-up 2 vs 1 workers: {times[1] / times[2]:.2f}x (goal >= 1.6x); "
