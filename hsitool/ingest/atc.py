@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import re
 from collections import Counter
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
-from hsitool.errors import InputError
+from hsitool.errors import IngestError, InputError
 from hsitool.ingest.common import (
     ConvertContext,
     blocks_with_bad,
@@ -41,10 +42,23 @@ def atc_run_name(path: Path) -> str:
 
 
 def convert_atc(
-    src: Path, out: Path, ctx: ConvertContext, *, dataset: str = "atc", run: str | None = None
+    src: Path,
+    out: Path,
+    ctx: ConvertContext,
+    *,
+    dataset: str = "atc",
+    run: str | None = None,
+    robots: Sequence[int | str] = (),
 ) -> WriteSummary:
-    """Stream an ATC day file into an MCAP log at ``out``."""
+    """Stream an ATC day file into an MCAP log at ``out``.
+
+    ATC has no agent kinds: every person id is a human except those listed in ``robots``.
+    """
     run = run or atc_run_name(src)
+    try:
+        robot_ids = pa.array(sorted({int(r) for r in robots}), pa.int64())
+    except ValueError as err:
+        raise IngestError(f"robot ids must be ATC person ids (integers): {list(robots)}") from err
     source = SourceInfo(
         dataset=dataset,
         source_file=src.name,
@@ -57,6 +71,7 @@ def convert_atc(
                 "velocity: mm/s -> m/s; vx, vy = v cos(motion_angle), v sin(motion_angle)",
                 "heading = facing_angle (rad)",
                 f"agent_id = {dataset}/{run}/<person id>",
+                f"kind = robot for person ids {robot_ids.to_pylist()}, else human",
                 *ctx.conversions,
             ]
         ),
@@ -93,22 +108,26 @@ def convert_atc(
             for reason, n in bad.items():
                 writer.count_dropped(reason, n)
             bad.clear()
-            writer.write_batch(_to_tracks(table, dataset, run))
+            writer.write_batch(_to_tracks(table, dataset, run, robot_ids))
         if writer.rows_read == 0:
             raise InputError(src, "empty file: no data rows", line=1)
     return writer.summary
 
 
-def _to_tracks(table: pa.Table, dataset: str, run: str) -> pa.RecordBatch:
+def _to_tracks(table: pa.Table, dataset: str, run: str, robots: pa.Array) -> pa.RecordBatch:
     """ATC columns (mm, mm/s) to the track schema (m, m/s, rad)."""
     n = table.num_rows
+    kind: pa.Array = pa.repeat("human", n)
+    if len(robots):
+        is_robot = pc.is_in(table.column("person_id"), value_set=robots)
+        kind = pc.if_else(is_robot, "robot", "human").combine_chunks()
     speed = table.column("velocity").to_numpy() * 0.001
     motion = table.column("motion_angle").to_numpy()
     return pa.RecordBatch.from_pydict(
         {
             "t": table.column("time").combine_chunks(),
             "agent_id": namespaced_ids(dataset, run, table.column("person_id")),
-            "kind": pa.repeat("human", n),
+            "kind": kind,
             "x": pa.array(table.column("x").to_numpy() * 0.001),
             "y": pa.array(table.column("y").to_numpy() * 0.001),
             "z": pa.array(table.column("z").to_numpy() * 0.001),

@@ -133,11 +133,15 @@ def atc(
     dataset: str | None = _DATASET,
     run: str | None = _RUN,
     block_bytes: int = _BLOCK,
+    robot_ids: str | None = typer.Option(
+        None, "--robot-ids", help="Comma-separated person ids that are robots (ATC has no kinds)."
+    ),
 ) -> None:
     """Convert an ATC day file (streamed in blocks; ids namespaced by date) to MCAP.
 
     Example: hsitool ingest atc atc-20121114.csv -o atc-20121114.mcap --goals atc
     """
+    robots = [r.strip() for r in (robot_ids or "").split(",") if r.strip()]
     _run(
         ctx,
         src,
@@ -149,6 +153,7 @@ def atc(
         dataset=dataset,
         run=run,
         block_bytes=block_bytes,
+        robots=robots,
     )
 
 

@@ -21,7 +21,7 @@ _CSV_COLUMNS = ("time", "id", "x", "y", "z", "vx", "vy", "heading", "kind_col")
 _ALLOWED: dict[str, set[str]] = {
     "thor": {"keep_bodies", "dataset", "run"},
     "thor-magni": {"dataset", "run"},
-    "atc": {"dataset", "run"},
+    "atc": {"dataset", "run", "robots"},
     "csv": {
         *_CSV_COLUMNS,
         "units",
@@ -52,8 +52,9 @@ def convert(
     the log; ``goals_units`` (m, cm, mm) applies to a CSV. ``on_bad``: ``error`` (the first bad
     line raises :class:`~hsitool.errors.InputError`) or ``skip`` (bad lines are dropped and
     counted by reason). ``block_bytes`` sets the read block size (the output does not depend on
-    it). Format options: thor ``keep_bodies``; csv ``time, id, x, y`` (names or 0-based
-    indices), ``z, vx, vy, heading, kind_col, units, sep, time_scale, header, kind, sort``; all
+    it). Format options: thor ``keep_bodies``; atc ``robots`` (person ids of robots); csv
+    ``time, id, x, y`` (names or 0-based indices), ``z, vx, vy, heading, kind_col, units, sep,
+    time_scale, header, kind, sort``; all
     take ``dataset`` and ``run`` for the id namespace. The output is written atomically.
     """
     from hsitool.ingest.goals import load_goals

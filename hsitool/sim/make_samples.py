@@ -14,7 +14,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hsitool.sim.scenarios import simulate
-from hsitool.sim.writers import goals_csv_path, write_atc_csv, write_goals_csv, write_thor_tsv
+from hsitool.sim.writers import (
+    atc_person_ids,
+    goals_csv_path,
+    write_atc_csv,
+    write_goals_csv,
+    write_thor_tsv,
+)
 
 __all__ = ["SAMPLES", "Sample", "make_samples"]
 
@@ -55,7 +61,18 @@ def make_samples(out_dir: str | Path) -> list[Path]:
             write_atc_csv(result, raw)
         goals = write_goals_csv(result, goals_csv_path(raw))
         mcap = out / f"{s.stem}.mcap"
-        convert(raw, mcap, fmt=s.fmt, goals=goals)
+        options: dict[str, object] = {}
+        if s.fmt == "atc":  # ATC has no kinds: name the robot's person id to the converter
+            ids = atc_person_ids(result)
+            kinds = dict(
+                zip(
+                    result.tracks.column("agent_id").to_pylist(),
+                    result.tracks.column("kind").to_pylist(),
+                    strict=True,
+                )
+            )
+            options["robots"] = [ids[n] for n in result.agent_names() if kinds[n] == "robot"]
+        convert(raw, mcap, fmt=s.fmt, goals=goals, **options)
         written += [raw, goals, mcap]
         log.info("sample %s: %s", s.stem, ", ".join(p.name for p in (raw, goals, mcap)))
     return written
