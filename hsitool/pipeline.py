@@ -408,6 +408,10 @@ def pipeline_cmd(
     viz: Annotated[
         bool, typer.Option("--viz/--no-viz", help="Write recording.rrd (Rerun).")
     ] = True,
+    robot_ids: Annotated[
+        str | None,
+        typer.Option("--robot-ids", help="ATC: comma-separated person ids that are robots."),
+    ] = None,
 ) -> None:
     """Run ingest -> features -> discover -> predict -> viz on one log and write report.md.
 
@@ -442,6 +446,9 @@ def pipeline_cmd(
         gp=gp,
         seed=seed,
         viz=viz,
+        ingest_options={"robots": [r.strip() for r in robot_ids.split(",") if r.strip()]}
+        if robot_ids
+        else None,
     )
     m = result.prediction.mean
     typer.echo(
