@@ -9,7 +9,6 @@ streamed in bounded blocks. Velocity becomes ``vx, vy = v cos(motion), v sin(mot
 from __future__ import annotations
 
 import re
-from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -20,11 +19,10 @@ import pyarrow.compute as pc
 from hsitool.errors import IngestError, InputError
 from hsitool.ingest.common import (
     ConvertContext,
-    blocks_with_bad,
-    drop_null_rows,
+    RowAccounting,
     namespaced_ids,
 )
-from hsitool.ingest.textio import check_on_bad, iter_blocks, time_order_mask
+from hsitool.ingest.textio import check_on_bad
 from hsitool.ingest.writer import SourceInfo, TrackWriter, WriteSummary
 
 __all__ = ["ATC_COLUMNS", "atc_run_name", "convert_atc"]
@@ -78,36 +76,14 @@ def convert_atc(
         extra={"time": "unix seconds (UTC)"},
     )
     check_on_bad(ctx.on_bad)
-    last_t: float | None = None
-    bad: Counter[str] = Counter()
     with TrackWriter(out, source, goals=ctx.goals) as writer:
-        blocks = iter_blocks(
-            src,
-            names=ATC_COLUMNS,
-            types=_TYPES,
-            include=ATC_COLUMNS,
-            delimiter=",",
-            start_offset=0,
-            first_line=1,
-            on_bad=ctx.on_bad,
-            block_bytes=ctx.block_bytes,
-            advance=ctx.advance,
-        )
-        for block in blocks_with_bad(blocks, writer):
-            table = block.table
-            if table.num_rows == 0:
-                continue
-            n_read = table.num_rows
-            table = drop_null_rows(block, table, list(ATC_COLUMNS), ctx.on_bad, bad)
-            t = table.column("time").to_numpy()
-            keep, last_t = time_order_mask(block, t, last_t, ctx.on_bad, "time")
-            if keep is not None:
-                bad["time_goes_back"] += int((~keep).sum())
-                table = table.filter(pa.array(keep))
-            writer.count_read(n_read)
-            for reason, n in bad.items():
-                writer.count_dropped(reason, n)
-            bad.clear()
+        rows = RowAccounting(writer, ctx)
+        for block in rows.blocks(
+            src, names=ATC_COLUMNS, types=_TYPES, include=ATC_COLUMNS, delimiter=","
+        ):
+            table = rows.drop_nulls(block, list(ATC_COLUMNS))
+            table, _ = rows.time_ordered(block, table, table.column("time").to_numpy(), "time")
+            rows.flush(block)
             writer.write_batch(_to_tracks(table, dataset, run, robot_ids))
         if writer.rows_read == 0:
             raise InputError(src, "empty file: no data rows", line=1)

@@ -35,18 +35,15 @@ _BLOCK = typer.Option(
 )
 
 
-def _run(
-    ctx: typer.Context,
-    src: Path,
-    out: Path,
-    fmt: str,
-    goals: str | None,
-    on_bad: str,
-    **opts: Any,
-) -> None:
+def _run(ctx: typer.Context, fmt: str, **replace: Any) -> None:
+    """Run ``convert`` on the command's options (``ctx.params``, named as ``convert`` takes them).
+
+    ``replace`` overrides options the command has parsed further (``robots`` of ``atc``).
+    """
     from hsitool.ingest.convert import convert
 
-    summary = convert(src, out, fmt=fmt, goals=goals, on_bad=on_bad, **opts)
+    opts = {**ctx.params, **replace}
+    summary = convert(opts.pop("src"), opts.pop("output"), fmt=fmt, **opts)
     if not ctx.find_root().params.get("quiet"):
         dropped = ", ".join(f"{k}={v}" for k, v in sorted(summary.dropped.items())) or "none"
         typer.echo(
@@ -75,19 +72,7 @@ def thor(
 
     Example: hsitool ingest thor Exp_1_run_1.tsv -o Exp_1_run_1.mcap --goals thor-exp1
     """
-    _run(
-        ctx,
-        src,
-        output,
-        "thor",
-        goals,
-        on_bad,
-        goals_units=goals_units,
-        keep_bodies=keep_bodies,
-        dataset=dataset,
-        run=run,
-        block_bytes=block_bytes,
-    )
+    _run(ctx, "thor")
 
 
 @ingest_app.command("thor-magni")
@@ -106,18 +91,7 @@ def thor_magni(
 
     Example: hsitool ingest thor-magni THOR-Magni_120522_SC1A_R1.csv -o sc1a_r1.mcap
     """
-    _run(
-        ctx,
-        src,
-        output,
-        "thor-magni",
-        goals,
-        on_bad,
-        goals_units=goals_units,
-        dataset=dataset,
-        run=run,
-        block_bytes=block_bytes,
-    )
+    _run(ctx, "thor-magni")
 
 
 @ingest_app.command("atc")
@@ -133,7 +107,7 @@ def atc(
     dataset: str | None = _DATASET,
     run: str | None = _RUN,
     block_bytes: int = _BLOCK,
-    robot_ids: str | None = typer.Option(
+    robots: str | None = typer.Option(
         None, "--robot-ids", help="Comma-separated person ids that are robots (ATC has no kinds)."
     ),
 ) -> None:
@@ -141,20 +115,7 @@ def atc(
 
     Example: hsitool ingest atc atc-20121114.csv -o atc-20121114.mcap --goals atc
     """
-    robots = [r.strip() for r in (robot_ids or "").split(",") if r.strip()]
-    _run(
-        ctx,
-        src,
-        output,
-        "atc",
-        goals,
-        on_bad,
-        goals_units=goals_units,
-        dataset=dataset,
-        run=run,
-        block_bytes=block_bytes,
-        robots=robots,
-    )
+    _run(ctx, "atc", robots=[r.strip() for r in (robots or "").split(",") if r.strip()])
 
 
 @ingest_app.command("csv")
@@ -199,33 +160,7 @@ def csv(
     ETH/UCY obsmat columns are frame, ped, x, z, y, vx, vz, vy (add --vx 5 --vy 7 and
     --time-scale, e.g. 0.0667 s per frame for seq_eth); --sort for files not in time order.
     """
-    _run(
-        ctx,
-        src,
-        output,
-        "csv",
-        goals,
-        on_bad,
-        goals_units=goals_units,
-        time=time,
-        id=id,
-        x=x,
-        y=y,
-        z=z,
-        vx=vx,
-        vy=vy,
-        heading=heading,
-        kind_col=kind_col,
-        kind=kind,
-        units=units,
-        sep=sep,
-        time_scale=time_scale,
-        header=header,
-        sort=sort,
-        dataset=dataset,
-        run=run,
-        block_bytes=block_bytes,
-    )
+    _run(ctx, "csv")
 
 
 def info(

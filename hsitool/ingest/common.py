@@ -4,22 +4,24 @@ from __future__ import annotations
 
 import re
 from collections import Counter
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
 from hsitool.errors import InputError
-from hsitool.ingest.textio import Block
+from hsitool.ingest.textio import Block, iter_blocks, time_order_mask
 from hsitool.ingest.writer import TrackWriter
 
 __all__ = [
     "UNIT_SCALE",
     "Advance",
     "ConvertContext",
+    "RowAccounting",
     "drop_null_rows",
     "id_part",
     "kind_from_role",
@@ -171,3 +173,70 @@ def blocks_with_bad(
     for block in blocks:
         flush_bad(writer, block.bad, per_line)
         yield block
+
+
+@dataclass
+class RowAccounting:
+    """Row accounting of one streamed text file, shared by the text converters.
+
+    Each block's rows are counted as read (``per_line`` candidate states per line: the bodies of
+    a frame in THÖR / THÖR-MAGNI), rows with nulls or going back in time are dropped (or raise,
+    with ``on_bad="error"``) and counted by reason in ``bad`` until :meth:`flush`.
+    """
+
+    writer: TrackWriter
+    ctx: ConvertContext
+    per_line: int = 1
+    last_t: float | None = None
+    bad: Counter[str] = field(default_factory=Counter)
+
+    def blocks(
+        self,
+        src: Path,
+        *,
+        names: Sequence[str],
+        types: dict[str, pa.DataType],
+        include: Sequence[str],
+        delimiter: str,
+        start_offset: int = 0,
+        first_line: int = 1,
+        **options: Any,
+    ) -> Iterator[Block]:
+        """The non-empty blocks of ``src`` (see ``iter_blocks``), skipped lines accounted."""
+        blocks = iter_blocks(
+            src,
+            names=names,
+            types=types,
+            include=include,
+            delimiter=delimiter,
+            start_offset=start_offset,
+            first_line=first_line,
+            on_bad=self.ctx.on_bad,
+            block_bytes=self.ctx.block_bytes,
+            advance=self.ctx.advance,
+            **options,
+        )
+        for block in blocks_with_bad(blocks, self.writer, self.per_line):
+            if block.table.num_rows:
+                yield block
+
+    def drop_nulls(self, block: Block, columns: list[str]) -> pa.Table:
+        """The block's table without rows that have a null in ``columns`` (see drop_null_rows)."""
+        return drop_null_rows(block, block.table, columns, self.ctx.on_bad, self.bad)
+
+    def time_ordered(
+        self, block: Block, table: pa.Table, t: np.ndarray, field_name: str
+    ) -> tuple[pa.Table, np.ndarray]:
+        """``table`` and its times ``t`` without the rows earlier than the latest time seen."""
+        keep, self.last_t = time_order_mask(block, t, self.last_t, self.ctx.on_bad, field_name)
+        if keep is None:
+            return table, t
+        self.bad["time_goes_back"] += int((~keep).sum())
+        return table.filter(pa.array(keep)), t[keep]
+
+    def flush(self, block: Block) -> None:
+        """Count the block's rows as read and the rows dropped from it by reason."""
+        self.writer.count_read(block.table.num_rows * self.per_line)
+        for reason, n in self.bad.items():
+            self.writer.count_dropped(reason, n * self.per_line)
+        self.bad.clear()

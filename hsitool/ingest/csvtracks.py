@@ -11,7 +11,6 @@ bounded-memory external sort.
 
 from __future__ import annotations
 
-from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,15 +21,14 @@ import pyarrow.compute as pc
 from hsitool.errors import InputError
 from hsitool.ingest.common import (
     ConvertContext,
-    blocks_with_bad,
-    drop_null_rows,
+    RowAccounting,
     kind_from_role,
     namespaced_ids,
     read_header_lines,
     unit_scale,
 )
 from hsitool.ingest.sortspill import ExternalSorter
-from hsitool.ingest.textio import WHITESPACE, check_on_bad, iter_blocks, time_order_mask
+from hsitool.ingest.textio import WHITESPACE, check_on_bad
 from hsitool.ingest.writer import SourceInfo, TrackWriter, WriteSummary
 
 __all__ = ["CsvColumns", "convert_csv"]
@@ -189,13 +187,12 @@ def convert_csv(
         run=run,
         conversions="; ".join([*conv, *ctx.conversions]),
     )
-    last_t: float | None = None
-    bad: Counter[str] = Counter()
     required = [col[r] for r in ("t", "agent_id", "x", "y")]
     with TrackWriter(out, source, goals=ctx.goals) as writer:
         sorter = ExternalSorter(out.parent, sort_run_rows) if sort else None
+        rows = RowAccounting(writer, ctx)
         try:
-            blocks = iter_blocks(
+            blocks = rows.blocks(
                 src,
                 names=names,
                 types=types,
@@ -203,28 +200,14 @@ def convert_csv(
                 delimiter=delim,
                 start_offset=offset,
                 first_line=data_line,
-                on_bad=ctx.on_bad,
-                block_bytes=ctx.block_bytes,
-                advance=ctx.advance,
                 quoting=delim != WHITESPACE,
             )
-            for block in blocks_with_bad(blocks, writer):
-                table = block.table
-                if table.num_rows == 0:
-                    continue
-                n_read = table.num_rows
-                table = drop_null_rows(block, table, required, ctx.on_bad, bad)
+            for block in blocks:
+                table = rows.drop_nulls(block, required)
                 t = table.column(col["t"]).to_numpy() * time_scale
                 if sorter is None:
-                    keep, last_t = time_order_mask(block, t, last_t, ctx.on_bad, col["t"])
-                    if keep is not None:
-                        bad["time_goes_back"] += int((~keep).sum())
-                        table = table.filter(pa.array(keep))
-                        t = t[keep]
-                writer.count_read(n_read)
-                for reason, k in bad.items():
-                    writer.count_dropped(reason, k)
-                bad.clear()
+                    table, t = rows.time_ordered(block, table, t, col["t"])
+                rows.flush(block)
                 batch = _to_tracks(table, t, col, scale, dataset, run, kind)
                 if sorter is None:
                     writer.write_batch(batch)

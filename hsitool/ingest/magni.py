@@ -12,7 +12,6 @@ Row accounting counts one candidate state per body and frame.
 from __future__ import annotations
 
 import re
-from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -21,14 +20,13 @@ import pyarrow as pa
 from hsitool.errors import InputError
 from hsitool.ingest.common import (
     ConvertContext,
-    blocks_with_bad,
-    drop_null_rows,
+    RowAccounting,
     id_part,
     kind_from_role,
     pad_trailing_columns,
     read_header_lines,
 )
-from hsitool.ingest.textio import check_on_bad, iter_blocks, time_order_mask
+from hsitool.ingest.textio import check_on_bad
 from hsitool.ingest.thor import _write_states
 from hsitool.ingest.writer import SourceInfo, TrackWriter, WriteSummary
 
@@ -136,11 +134,10 @@ def convert_magni(
     )
     ids = pa.array([f"{id_part(dataset)}/{id_part(run)}/{b}" for b in bodies])
     kinds = pa.array(kinds_list)
-    last_t: float | None = None
     last_frame: float | None = None
-    bad: Counter[str] = Counter()
     with TrackWriter(out, source, goals=ctx.goals) as writer:
-        blocks = iter_blocks(
+        rows = RowAccounting(writer, ctx, per_line=n_bodies)
+        blocks = rows.blocks(
             src,
             names=names,
             types=types,
@@ -148,30 +145,18 @@ def convert_magni(
             delimiter=",",
             start_offset=offset,
             first_line=first_line,
-            on_bad=ctx.on_bad,
-            block_bytes=ctx.block_bytes,
-            advance=ctx.advance,
         )
-        for block in blocks_with_bad(blocks, writer, per_line=n_bodies):
-            table = block.table
-            if table.num_rows == 0:
-                continue
-            n_read = table.num_rows
-            table = drop_null_rows(block, table, ["Frame", "Time"], ctx.on_bad, bad)
+        for block in blocks:
+            table = rows.drop_nulls(block, ["Frame", "Time"])
             frame = table.column("Frame").to_numpy()
             if len(frame):
                 prev = np.r_[np.nan if last_frame is None else last_frame, frame[:-1]]
                 dup = frame == prev
                 last_frame = float(frame[-1])
                 if dup.any():
-                    bad["duplicate_frame"] += int(dup.sum())
+                    rows.bad["duplicate_frame"] += int(dup.sum())
                     table = table.filter(pa.array(~dup))
-            t = table.column("Time").to_numpy()
-            keep, last_t = time_order_mask(block, t, last_t, ctx.on_bad, "Time")
-            if keep is not None:
-                bad["time_goes_back"] += int((~keep).sum())
-                table = table.filter(pa.array(keep))
-                t = t[keep]
+            table, t = rows.time_ordered(block, table, table.column("Time").to_numpy(), "Time")
             pos = (
                 np.stack(
                     [
@@ -189,10 +174,7 @@ def convert_magni(
                 * 0.001
             )
             valid = np.asarray(np.isfinite(pos).all(axis=-1), dtype=bool)
-            writer.count_read(n_read * n_bodies)
-            for reason, k in bad.items():
-                writer.count_dropped(reason, k * n_bodies)
-            bad.clear()
+            rows.flush(block)
             writer.count_dropped("no_position", int((~valid).sum()))
             _write_states(writer, t, pos, valid, ids, kinds)
         if writer.rows_read == 0:

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import logging
 import re
-from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -26,14 +25,13 @@ import pyarrow as pa
 from hsitool.errors import InputError
 from hsitool.ingest.common import (
     ConvertContext,
-    blocks_with_bad,
-    drop_null_rows,
+    RowAccounting,
     id_part,
     kind_from_role,
     pad_trailing_columns,
     read_header_lines,
 )
-from hsitool.ingest.textio import check_on_bad, iter_blocks, time_order_mask
+from hsitool.ingest.textio import check_on_bad
 from hsitool.ingest.writer import SourceInfo, TrackWriter, WriteSummary
 
 __all__ = ["NOT_AGENTS", "convert_thor", "convert_thor_mat", "convert_thor_tsv", "thor_kind"]
@@ -178,11 +176,10 @@ def convert_thor_tsv(
     )
     ids = pa.array([f"{id_part(dataset)}/{id_part(run)}/{b}" for b in bodies])
     kinds = pa.array([thor_kind(b) for b in bodies])
-    last_t: float | None = None
-    bad: Counter[str] = Counter()
     n_bodies = len(bodies)
     with TrackWriter(out, source, goals=ctx.goals) as writer:
-        blocks = iter_blocks(
+        rows = RowAccounting(writer, ctx, per_line=n_bodies)
+        blocks = rows.blocks(
             src,
             names=names,
             types=types,
@@ -190,22 +187,10 @@ def convert_thor_tsv(
             delimiter="\t",
             start_offset=offset,
             first_line=first_line,
-            on_bad=ctx.on_bad,
-            block_bytes=ctx.block_bytes,
-            advance=ctx.advance,
         )
-        for block in blocks_with_bad(blocks, writer, per_line=n_bodies):
-            table = block.table
-            if table.num_rows == 0:
-                continue
-            n_read = table.num_rows
-            table = drop_null_rows(block, table, ["Frame", "Time"], ctx.on_bad, bad)
-            t = table.column("Time").to_numpy()
-            keep, last_t = time_order_mask(block, t, last_t, ctx.on_bad, "Time")
-            if keep is not None:
-                bad["time_goes_back"] += int((~keep).sum())
-                table = table.filter(pa.array(keep))
-                t = t[keep]
+        for block in blocks:
+            table = rows.drop_nulls(block, ["Frame", "Time"])
+            table, t = rows.time_ordered(block, table, table.column("Time").to_numpy(), "Time")
             n = table.num_rows
             pos = np.zeros((n, n_bodies, 3))
             valid = np.zeros((n, n_bodies), dtype=bool)
@@ -226,10 +211,7 @@ def convert_thor_tsv(
                 valid[:, j] = count > 0
                 with np.errstate(invalid="ignore", divide="ignore"):
                     pos[:, j] = total / count[:, None] * 0.001
-            writer.count_read(n_read * n_bodies)
-            for reason, k in bad.items():
-                writer.count_dropped(reason, k * n_bodies)
-            bad.clear()
+            rows.flush(block)
             writer.count_dropped("no_valid_marker", int((~valid).sum()))
             _write_states(writer, t, pos, valid, ids, kinds)
         if writer.rows_read == 0:
