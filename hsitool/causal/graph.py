@@ -17,7 +17,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -48,15 +48,8 @@ class Link:
     confidence: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON form of the link."""
-        return {
-            "source": self.source,
-            "target": self.target,
-            "lag": self.lag,
-            "strength": self.strength,
-            "p_value": self.p_value,
-            "confidence": self.confidence,
-        }
+        """The JSON form of the link (its fields, in order)."""
+        return asdict(self)
 
 
 @dataclass(frozen=True)
@@ -69,13 +62,8 @@ class AutoLink:
     confidence: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON form of the auto-link."""
-        return {
-            "lag": self.lag,
-            "strength": self.strength,
-            "p_value": self.p_value,
-            "confidence": self.confidence,
-        }
+        """The JSON form of the auto-link (its fields, in order)."""
+        return asdict(self)
 
 
 @dataclass
