@@ -22,6 +22,8 @@ __all__ = [
     "Advance",
     "ConvertContext",
     "RowAccounting",
+    "body_ids",
+    "column_stack",
     "drop_null_rows",
     "id_part",
     "kind_from_role",
@@ -29,6 +31,7 @@ __all__ = [
     "pad_trailing_columns",
     "read_header_lines",
     "unit_scale",
+    "write_body_states",
 ]
 
 #: Metres per source unit.
@@ -74,6 +77,11 @@ def namespaced_ids(dataset: str, run: str, names: pa.Array | pa.ChunkedArray) ->
     names_part = pc.replace_substring(pc.cast(enc.dictionary, pa.string()), "/", "_")
     values = pc.binary_join_element_wise(prefix, names_part, "")
     return pa.DictionaryArray.from_arrays(enc.indices, values)
+
+
+def body_ids(dataset: str, run: str, bodies: Sequence[str]) -> pa.Array:
+    """``<dataset>/<run>/<body>`` for the bodies of a motion-capture run (THÖR, THÖR-MAGNI)."""
+    return pa.array([f"{id_part(dataset)}/{id_part(run)}/{b}" for b in bodies])
 
 
 def kind_from_role(name: str, role: str = "") -> str:
@@ -240,3 +248,40 @@ class RowAccounting:
         for reason, n in self.bad.items():
             self.writer.count_dropped(reason, n * self.per_line)
         self.bad.clear()
+
+
+def column_stack(table: pa.Table, names: Sequence[str]) -> np.ndarray:
+    """The float columns ``names`` of ``table`` side by side: shape (rows, len(names))."""
+    return np.stack([table.column(n).to_numpy(zero_copy_only=False) for n in names], axis=-1)
+
+
+def write_body_states(
+    writer: TrackWriter,
+    t: np.ndarray,
+    pos: np.ndarray,
+    valid: np.ndarray,
+    ids: pa.Array,
+    kinds: pa.Array,
+    *,
+    lost: str,
+) -> None:
+    """Write frame-major states: ``pos`` (frames, bodies, 3) in metres where ``valid``.
+
+    The invalid (frame, body) states are counted as dropped for the reason ``lost``.
+    """
+    writer.count_dropped(lost, int((~valid).sum()))
+    frame_idx, body_idx = np.nonzero(valid)
+    take = pa.array(body_idx)
+    p = pos[frame_idx, body_idx]
+    writer.write_batch(
+        pa.RecordBatch.from_pydict(
+            {
+                "t": pa.array(t[frame_idx]),
+                "agent_id": ids.take(take),
+                "kind": kinds.take(take),
+                "x": pa.array(p[:, 0]),
+                "y": pa.array(p[:, 1]),
+                "z": pa.array(p[:, 2]),
+            }
+        )
+    )

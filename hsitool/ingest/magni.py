@@ -21,13 +21,14 @@ from hsitool.errors import InputError
 from hsitool.ingest.common import (
     ConvertContext,
     RowAccounting,
-    id_part,
+    body_ids,
+    column_stack,
     kind_from_role,
     pad_trailing_columns,
     read_header_lines,
+    write_body_states,
 )
 from hsitool.ingest.textio import check_on_bad
-from hsitool.ingest.thor import _write_states
 from hsitool.ingest.writer import SourceInfo, TrackWriter, WriteSummary
 
 __all__ = ["convert_magni", "magni_run_name", "parse_magni_header"]
@@ -132,7 +133,8 @@ def convert_magni(
             "time": "seconds from recording start",
         },
     )
-    ids = pa.array([f"{id_part(dataset)}/{id_part(run)}/{b}" for b in bodies])
+    ids = body_ids(dataset, run, bodies)
+    xyz_cols = [[cols[(b, a)] for a in "XYZ"] for b in bodies]
     kinds = pa.array(kinds_list)
     last_frame: float | None = None
     with TrackWriter(out, source, goals=ctx.goals) as writer:
@@ -158,25 +160,11 @@ def convert_magni(
                     table = table.filter(pa.array(~dup))
             table, t = rows.time_ordered(block, table, table.column("Time").to_numpy(), "Time")
             pos = (
-                np.stack(
-                    [
-                        np.stack(
-                            [
-                                table.column(cols[(b, a)]).to_numpy(zero_copy_only=False)
-                                for a in "XYZ"
-                            ],
-                            axis=-1,
-                        )
-                        for b in bodies
-                    ],
-                    axis=1,
-                )
-                * 0.001
+                np.stack([column_stack(table, body_cols) for body_cols in xyz_cols], axis=1) * 0.001
             )
             valid = np.asarray(np.isfinite(pos).all(axis=-1), dtype=bool)
             rows.flush(block)
-            writer.count_dropped("no_position", int((~valid).sum()))
-            _write_states(writer, t, pos, valid, ids, kinds)
+            write_body_states(writer, t, pos, valid, ids, kinds, lost="no_position")
         if writer.rows_read == 0:
             raise InputError(src, "no data lines after the header", line=first_line)
     return writer.summary

@@ -26,10 +26,12 @@ from hsitool.errors import InputError
 from hsitool.ingest.common import (
     ConvertContext,
     RowAccounting,
-    id_part,
+    body_ids,
+    column_stack,
     kind_from_role,
     pad_trailing_columns,
     read_header_lines,
+    write_body_states,
 )
 from hsitool.ingest.textio import check_on_bad
 from hsitool.ingest.writer import SourceInfo, TrackWriter, WriteSummary
@@ -68,32 +70,6 @@ def convert_thor(
     if src.suffix.lower() == ".mat":
         return convert_thor_mat(src, out, ctx, keep_bodies=keep_bodies, dataset=dataset, run=run)
     return convert_thor_tsv(src, out, ctx, keep_bodies=keep_bodies, dataset=dataset, run=run)
-
-
-def _write_states(
-    writer: TrackWriter,
-    t: np.ndarray,
-    pos: np.ndarray,
-    valid: np.ndarray,
-    ids: pa.Array,
-    kinds: pa.Array,
-) -> None:
-    """Write frame-major states: ``pos`` (frames, bodies, 3) in metres where ``valid``."""
-    frame_idx, body_idx = np.nonzero(valid)
-    take = pa.array(body_idx)
-    p = pos[frame_idx, body_idx]
-    writer.write_batch(
-        pa.RecordBatch.from_pydict(
-            {
-                "t": pa.array(t[frame_idx]),
-                "agent_id": ids.take(take),
-                "kind": kinds.take(take),
-                "x": pa.array(p[:, 0]),
-                "y": pa.array(p[:, 1]),
-                "z": pa.array(p[:, 2]),
-            }
-        )
-    )
 
 
 def _parse_tsv_header(src: Path) -> tuple[dict[str, list[str]], list[str], int, int]:
@@ -174,9 +150,10 @@ def convert_thor_tsv(
         ),
         extra={"excluded_bodies": ",".join(excluded), "time": "seconds from run start"},
     )
-    ids = pa.array([f"{id_part(dataset)}/{id_part(run)}/{b}" for b in bodies])
+    ids = body_ids(dataset, run, bodies)
     kinds = pa.array([thor_kind(b) for b in bodies])
     n_bodies = len(bodies)
+    marker_cols = {b: [[axes[a] for a in "XYZ"] for axes in markers[b].values()] for b in bodies}
     with TrackWriter(out, source, goals=ctx.goals) as writer:
         rows = RowAccounting(writer, ctx, per_line=n_bodies)
         blocks = rows.blocks(
@@ -196,14 +173,7 @@ def convert_thor_tsv(
             valid = np.zeros((n, n_bodies), dtype=bool)
             for j, body in enumerate(bodies):
                 xyz = np.stack(
-                    [
-                        np.stack(
-                            [table.column(axes[a]).to_numpy(zero_copy_only=False) for a in "XYZ"],
-                            axis=-1,
-                        )
-                        for axes in markers[body].values()
-                    ],
-                    axis=1,
+                    [column_stack(table, marker) for marker in marker_cols[body]], axis=1
                 )  # (n, markers, 3)
                 ok = np.isfinite(xyz).all(axis=-1) & (xyz != 0.0).any(axis=-1)
                 count = ok.sum(axis=1)
@@ -212,8 +182,7 @@ def convert_thor_tsv(
                 with np.errstate(invalid="ignore", divide="ignore"):
                     pos[:, j] = total / count[:, None] * 0.001
             rows.flush(block)
-            writer.count_dropped("no_valid_marker", int((~valid).sum()))
-            _write_states(writer, t, pos, valid, ids, kinds)
+            write_body_states(writer, t, pos, valid, ids, kinds, lost="no_valid_marker")
         if writer.rows_read == 0:
             raise InputError(src, "no data lines after the header", line=first_line)
     return writer.summary
@@ -319,7 +288,7 @@ def convert_thor_mat(
             "time": "seconds from run start",
         },
     )
-    ids = pa.array([f"{id_part(dataset)}/{id_part(run)}/{b}" for b in bodies])
+    ids = body_ids(dataset, run, bodies)
     kinds = pa.array([thor_kind(b) for b in bodies])
     n_frames = pos.shape[2]
     size = src.stat().st_size
@@ -330,8 +299,7 @@ def convert_thor_mat(
             valid = np.asarray(np.isfinite(part).all(axis=-1), dtype=bool)
             t = np.arange(start, stop) / rate
             writer.count_read(part.shape[0] * len(bodies))
-            writer.count_dropped("body_lost", int((~valid).sum()))
-            _write_states(writer, t, part, valid, ids, kinds)
+            write_body_states(writer, t, part, valid, ids, kinds, lost="body_lost")
             if ctx.advance is not None:  # progress over the file's bytes, by frames done
                 ctx.advance(int(size * (stop - start) / max(n_frames, 1)))
     return writer.summary
