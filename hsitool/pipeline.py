@@ -133,7 +133,7 @@ def run_pipeline(
     rate: float | str | None = "auto",
     subsample: str = "none",
     variables: Sequence[str] | None = None,
-    test: str = "gpdc",
+    test: str = "gpdc-fast",
     tau_max: int = 1,
     alpha: float = 0.05,
     pc_alpha: float = 0.05,
@@ -389,8 +389,13 @@ def pipeline_cmd(
         str, typer.Option("--subsample", help="Features subsampling, e.g. static:10.")
     ] = "none",
     test: Annotated[
-        str, typer.Option("--test", help="gpdc | gpdc-fast | parcorr | cmiknn.")
-    ] = "gpdc",
+        str,
+        typer.Option(
+            "--test",
+            help="gpdc-fast (GPDC's decisions, 50-100x faster) | gpdc (tigramite's, the "
+            "reference) | parcorr | cmiknn.",
+        ),
+    ] = "gpdc-fast",
     max_samples: Annotated[
         str,
         typer.Option("--max-samples", help="Discovery sample cap: N, 'auto' (by test), 0 = all."),

@@ -28,8 +28,13 @@ def discover_cmd(
         typer.Option("--vars", help="Comma-separated variables (default: the scenario's)."),
     ] = None,
     test: Annotated[
-        str, typer.Option("--test", help="gpdc | gpdc-fast | parcorr | cmiknn.")
-    ] = "gpdc",
+        str,
+        typer.Option(
+            "--test",
+            help="gpdc-fast (GPDC's decisions, 50-100x faster) | gpdc (tigramite's, the "
+            "reference) | parcorr | cmiknn.",
+        ),
+    ] = "gpdc-fast",
     tau_min: Annotated[int, typer.Option("--tau-min", help="Smallest lag (>= 1).")] = 1,
     tau_max: Annotated[int, typer.Option("--tau-max", help="Largest lag.")] = 1,
     alpha: Annotated[

@@ -128,7 +128,7 @@ def discover(
     *,
     variables: Sequence[str] | None = None,
     scenario: str | None = None,
-    test: str = "gpdc",
+    test: str = "gpdc-fast",
     tau_min: int = 1,
     tau_max: int = 1,
     alpha: float = 0.05,

@@ -12,6 +12,7 @@ import logging
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from hsitool.sim.scenarios import simulate
 from hsitool.sim.writers import (
@@ -61,7 +62,7 @@ def make_samples(out_dir: str | Path) -> list[Path]:
             write_atc_csv(result, raw)
         goals = write_goals_csv(result, goals_csv_path(raw))
         mcap = out / f"{s.stem}.mcap"
-        options: dict[str, object] = {}
+        options: dict[str, Any] = {}
         if s.fmt == "atc":  # ATC has no kinds: name the robot's person id to the converter
             ids = atc_person_ids(result)
             kinds = dict(
