@@ -16,9 +16,22 @@ ingest_app = typer.Typer(
 
 _OUT = typer.Option(..., "--output", "-o", help="Output MCAP file (written atomically).")
 _GOALS = typer.Option(
-    None, "--goals", help="Goals CSV (id,x,y,radius) or a built-in set: thor-exp1, atc."
+    None,
+    "--goals",
+    help="Goals CSV (id,x,y,radius, or THÖR-MAGNI goals_positions.csv day,goal,x,y) or a "
+    "built-in set: thor-exp1, atc.",
 )
-_GOALS_UNITS = typer.Option("m", "--goals-units", help="Units of a goals CSV: m, cm or mm.")
+_GOALS_UNITS = typer.Option(
+    None, "--goals-units", help="Units of a goals CSV: m, cm or mm (default m; mm for THÖR-MAGNI)."
+)
+_GOALS_RADIUS = typer.Option(
+    0.5, "--goals-radius", help="Radius in metres of goals from a file without radii (THÖR-MAGNI)."
+)
+_GOALS_DAY = typer.Option(
+    None,
+    "--goals-day",
+    help="Day (DDMM) of a THÖR-MAGNI goals file (default: from a THOR-Magni_DDMMYY_SC... name).",
+)
 _ON_BAD = typer.Option(
     "error",
     "--on-bad",
@@ -59,7 +72,9 @@ def thor(
     src: Annotated[Path, typer.Argument(help="THÖR run: Qualisys marker .tsv or MATLAB .mat.")],
     output: Path = _OUT,
     goals: str | None = _GOALS,
-    goals_units: str = _GOALS_UNITS,
+    goals_units: str | None = _GOALS_UNITS,
+    goals_radius: float = _GOALS_RADIUS,
+    goals_day: str | None = _GOALS_DAY,
     on_bad: str = _ON_BAD,
     keep_bodies: bool = typer.Option(
         False, "--keep-bodies", help="Keep L_frame, Velodyne and Helmet_1 as agents."
@@ -81,7 +96,9 @@ def thor_magni(
     src: Annotated[Path, typer.Argument(help="THÖR-MAGNI recording CSV (16 header rows).")],
     output: Path = _OUT,
     goals: str | None = _GOALS,
-    goals_units: str = _GOALS_UNITS,
+    goals_units: str | None = _GOALS_UNITS,
+    goals_radius: float = _GOALS_RADIUS,
+    goals_day: str | None = _GOALS_DAY,
     on_bad: str = _ON_BAD,
     dataset: str | None = _DATASET,
     run: str | None = _RUN,
@@ -102,7 +119,9 @@ def atc(
     ],
     output: Path = _OUT,
     goals: str | None = _GOALS,
-    goals_units: str = _GOALS_UNITS,
+    goals_units: str | None = _GOALS_UNITS,
+    goals_radius: float = _GOALS_RADIUS,
+    goals_day: str | None = _GOALS_DAY,
     on_bad: str = _ON_BAD,
     dataset: str | None = _DATASET,
     run: str | None = _RUN,
@@ -147,7 +166,9 @@ def csv(
         False, "--sort", help="Rows not in time order: external sort in bounded memory."
     ),
     goals: str | None = _GOALS,
-    goals_units: str = _GOALS_UNITS,
+    goals_units: str | None = _GOALS_UNITS,
+    goals_radius: float = _GOALS_RADIUS,
+    goals_day: str | None = _GOALS_DAY,
     on_bad: str = _ON_BAD,
     dataset: str = typer.Option("csv", "--dataset", help="Dataset part of the agent ids."),
     run: str | None = _RUN,

@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import logging
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from hsitool.errors import IngestError, InputError
 from hsitool.ingest.common import ConvertContext
 from hsitool.ingest.textio import DEFAULT_BLOCK_BYTES, check_on_bad
 from hsitool.ingest.writer import WriteSummary
+
+if TYPE_CHECKING:
+    import pyarrow as pa
 
 __all__ = ["FORMATS", "convert"]
 
@@ -48,16 +51,19 @@ def convert(
 ) -> WriteSummary:
     """Convert a raw log ``src`` of format ``fmt`` into a common-schema MCAP file ``out``.
 
-    ``goals``: a goals CSV (id,x,y,radius) or a built-in set (``thor-exp1``, ``atc``), stored in
-    the log; ``goals_units`` (m, cm, mm) applies to a CSV. ``on_bad``: ``error`` (the first bad
-    line raises :class:`~hsitool.errors.InputError`) or ``skip`` (bad lines are dropped and
-    counted by reason). ``block_bytes`` sets the read block size (the output does not depend on
-    it). Format options: thor ``keep_bodies``; atc ``robots`` (person ids of robots); csv
-    ``time, id, x, y`` (names or 0-based indices), ``z, vx, vy, heading, kind_col, units, sep,
-    time_scale, header, kind, sort``; all
+    ``goals``: a goals CSV (id,x,y,radius, or THÖR-MAGNI's day,goal,x,y) or a built-in set
+    (``thor-exp1``, ``atc``), stored in the log; ``goals_units`` (m, cm, mm; default m, mm for
+    THÖR-MAGNI) applies to a CSV; ``goals_radius`` [m] (default 0.5) is the radius of goals of a
+    file without one and ``goals_day`` chooses the day of a THÖR-MAGNI goals file (default: from
+    ``src``'s name, see :func:`~hsitool.ingest.goals.load_goals`).
+    ``on_bad``: ``error`` (the first bad line raises :class:`~hsitool.errors.InputError`) or
+    ``skip`` (bad lines are dropped and counted by reason). ``block_bytes`` sets the read block
+    size (the output does not depend on it). Format options: thor ``keep_bodies``; atc
+    ``robots`` (person ids of robots); csv ``time, id, x, y`` (names or 0-based indices),
+    ``z, vx, vy, heading, kind_col, units, sep, time_scale, header, kind, sort``; all
     take ``dataset`` and ``run`` for the id namespace. The output is written atomically.
     """
-    from hsitool.ingest.goals import load_goals
+    from hsitool.ingest.goals import DEFAULT_GOAL_RADIUS, load_goals
     from hsitool.progress import progress
 
     src, out = Path(src), Path(out)
@@ -66,7 +72,9 @@ def convert(
     check_on_bad(on_bad)
     if not src.is_file():
         raise InputError(src, "no such file")
-    goals_units = str(fmt_options.pop("goals_units", "m"))
+    goals_units = fmt_options.pop("goals_units", None)
+    goals_radius = fmt_options.pop("goals_radius", None)
+    goals_day = fmt_options.pop("goals_day", None)
     block_bytes = int(fmt_options.pop("block_bytes", DEFAULT_BLOCK_BYTES))
     unknown = set(fmt_options) - _ALLOWED[fmt]
     if unknown:
@@ -74,14 +82,30 @@ def convert(
     opts = {k: v for k, v in fmt_options.items() if v is not None}
     ctx = ConvertContext(on_bad=on_bad, block_bytes=block_bytes)
     if goals is not None:
-        ctx.goals = load_goals(goals, units=goals_units)
-        ctx.conversions.append(f"goals: {Path(str(goals)).name} ({goals_units} -> m)")
+        ctx.goals = load_goals(
+            goals,
+            units=None if goals_units is None else str(goals_units),
+            radius=DEFAULT_GOAL_RADIUS if goals_radius is None else float(goals_radius),
+            day=None if goals_day is None else str(goals_day),
+            source=src,
+        )
+        ctx.conversions.append(_goals_note(goals, ctx.goals))
     if src.resolve() == out.resolve():
         raise IngestError(f"{out}: output would overwrite the input")
     with progress(f"ingest {src.name}", total=src.stat().st_size) as bar:
         ctx.advance = bar.advance
         summary = _dispatch(src, out, fmt, ctx, opts)
     return summary
+
+
+def _goals_note(spec: str | Path, goals: pa.Table) -> str:
+    """The conversion note of a goal set, from the metadata :func:`load_goals` attaches."""
+    meta = {k.decode(): v.decode() for k, v in (goals.schema.metadata or {}).items()}
+    note = f"goals: {Path(str(spec)).name} ({meta.get('units', 'm')} -> m"
+    if "day" in meta:
+        radius = goals.column("radius")[0].as_py() if goals.num_rows else ""
+        note += f"; day {meta['day']}; radius {radius} m"
+    return note + ")"
 
 
 def _dispatch(

@@ -4,7 +4,8 @@ Converters hand :class:`TrackWriter` Arrow batches of :data:`TRACK_SCHEMA` rows 
 writer groups rows of equal time into one ``/tracks`` message per time step, registers agents as
 they first appear, and writes goals, obstacles and a metadata record of row counts. The file is
 written under a temporary name and renamed on :meth:`TrackWriter.close`; an error or interruption
-leaves nothing at the output path.
+leaves nothing at the output path, and temporary files of killed writers of the same output are
+removed when the next writer starts (:mod:`hsitool.ingest.tempfiles`).
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ from hsitool.ingest.schema import (
     varint,
     varint_cached,
 )
+from hsitool.ingest.tempfiles import remove_stale_temps, temp_path
 
 __all__ = ["Obstacle", "SourceInfo", "TrackWriter", "WriteSummary"]
 
@@ -108,7 +110,8 @@ class TrackWriter:
         self.path = Path(path)
         self.source = source
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
+        remove_stale_temps(self.path)
+        self._tmp = temp_path(self.path)
         self._fh = open(self._tmp, "wb")  # noqa: SIM115 - closed in close()/abort()
         self._w = McapChunkWriter(
             self._fh,
