@@ -5,13 +5,17 @@ it): ``features/dataset=<log>/agent=<key>/part-<n>.parquet`` plus ``manifest.jso
 become ``<log>/<agent_id>``, so agents of different logs (THÖR's ``Helmet_2`` is in every run) stay
 separate datasets for tigramite rather than being merged into one series. The pooled folder is
 rebuilt only when some log's features changed (their manifests are fingerprinted).
+
+The pooled discovery can spread its independence tests over the cluster: :func:`pinned_map` of
+the batch's client runs each PCMCI step as one task per target variable (one BLAS thread each).
 """
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +29,7 @@ __all__ = [
     "POOLED_STAGE",
     "discover_pooled",
     "feature_logs",
+    "pinned_map",
     "pool_features",
 ]
 
@@ -139,12 +144,39 @@ def _same(recorded: Mapping[str, Any], options: Mapping[str, Any]) -> bool:
     return all(norm(recorded.get(k)) == norm(v) for k, v in options.items())
 
 
-def discover_pooled(out_dir: str | Path, options: Mapping[str, Any] | None = None) -> Path:
+def _call_pinned(fn: Callable[[Any], Any], item: Any) -> Any:
+    from .task import pinned_threads
+
+    with pinned_threads():
+        return fn(item)
+
+
+def pinned_map(client: Any) -> Callable[[Callable[[Any], Any], Iterable[Any]], Iterable[Any]]:
+    """A ``map_fn`` for :func:`hsitool.causal.discover`: one task of ``client`` per item, with
+    BLAS/OpenMP pinned to one thread inside the task (the cluster's parallelism is the tasks)."""
+    from hsitool.causal.parallel import client_map
+
+    base = client_map(client)
+
+    def map_fn(fn: Callable[[Any], Any], items: Iterable[Any]) -> Iterable[Any]:
+        return base(functools.partial(_call_pinned, fn), items)
+
+    return map_fn
+
+
+def discover_pooled(
+    out_dir: str | Path,
+    options: Mapping[str, Any] | None = None,
+    *,
+    map_fn: Callable[[Callable[[Any], Any], Iterable[Any]], Iterable[Any]] | None = None,
+) -> Path:
     """``run_discover`` over ``out_dir/_pooled`` into ``out_dir/_pooled_discover``.
 
     Skipped when that folder's manifest already records the same pooled features (hash) and
-    the same ``options``. Runs with BLAS/OpenMP pinned to one thread (it is meant to run as a
-    cluster task next to others).
+    the same ``options``. Without ``map_fn`` it runs with BLAS/OpenMP pinned to one thread (as
+    one cluster task next to others); with ``map_fn`` (e.g. :func:`pinned_map` of a client) the
+    caller's process only loads, merges and writes, and PCMCI's tests run through ``map_fn``,
+    one task per target variable and step, giving the same graph.
     """
     from hsitool.causal import run_discover
 
@@ -164,6 +196,9 @@ def discover_pooled(out_dir: str | Path, options: Mapping[str, Any] | None = Non
         and (dest / "graph.json").is_file()
     ):
         log.info("pooled graph up to date: %s", dest)
+        return dest
+    if map_fn is not None:
+        run_discover(pooled, dest, map_fn=map_fn, **opts)
         return dest
     with pinned_threads():
         run_discover(pooled, dest, **opts)

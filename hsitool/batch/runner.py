@@ -24,7 +24,7 @@ from hsitool.progress import progress
 
 from .names import log_names
 from .pool import discover_pooled as discover_pooled_task
-from .pool import pool_features
+from .pool import pinned_map, pool_features
 from .stages import STAGE_ORDER, Stage, normalise_options, resolve_stages
 from .summary import BatchSummary, LogResult, write_summary
 from .task import THREAD_ENV, LogTask, process_log
@@ -208,8 +208,9 @@ def _pool(client: Client, out: Path, results: Sequence[LogResult]) -> str | None
 
 
 def _discover_pooled(client: Client, out: Path, options: Mapping[str, Any]) -> str | None:
+    # here, not as one task: its independence tests are the tasks (one per target and step)
     try:
-        graph: Path = client.submit(discover_pooled_task, out, options, pure=False).result()
+        graph = discover_pooled_task(out, options, map_fn=pinned_map(client))
     except Exception as err:
         text = str(err) if isinstance(err, HsiError) else f"{type(err).__name__}: {err}"
         log.warning("pooled discovery failed: %s", text)
@@ -236,8 +237,9 @@ def run(
     Outputs go to ``out_dir/<log>/`` (see :mod:`hsitool.batch.stages`), the summary to
     ``out_dir/summary.json`` and ``summary.md``; with a features stage and ``pool``, the features
     of all finished logs are pooled in ``out_dir/_pooled`` (:func:`pool_features`), and with
-    ``discover_pooled`` a discovery over them (``stage_options["discover"]``) runs as one more
-    task into ``out_dir/_pooled_discover``.
+    ``discover_pooled`` a discovery over them (``stage_options["discover"]``) into
+    ``out_dir/_pooled_discover``, its independence tests spread over the cluster (one task per
+    target variable and PCMCI step; same graph as a serial run).
     ``stage_options`` maps a stage name to keyword arguments of its library function, e.g.
     ``{"features": {"scenario": "moving-obstacles"}, "discover": {"test": "parcorr"}}``.
     A failing log is reported in the summary; it does not stop the others.

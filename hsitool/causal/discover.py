@@ -8,7 +8,6 @@ a separate dataset of a multiple-dataset tigramite ``DataFrame``.
 from __future__ import annotations
 
 import logging
-import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -17,7 +16,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
-from hsitool.causal.citests import TEST_NAMES, make_test
+from hsitool.causal.citests import TEST_NAMES
 from hsitool.causal.data import (
     SeriesSet,
     block_bootstrap,
@@ -26,16 +25,14 @@ from hsitool.causal.data import (
     default_variables,
     load_table,
     scenario_of,
-    to_dataframe,
 )
 from hsitool.causal.graph import AutoLink, CausalGraph, Link
+from hsitool.causal.parallel import MapFn, run_pcmci
 from hsitool.errors import CausalError
 
 __all__ = ["discover", "parse_link", "run_discover"]
 
 log = logging.getLogger(__name__)
-
-_Matrices = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 def parse_link(spec: str) -> tuple[str, str]:
@@ -78,51 +75,6 @@ def _link_assumptions(
     return assumptions
 
 
-def _run_pcmci(
-    datasets: Sequence[np.ndarray],
-    variables: Sequence[str],
-    *,
-    test: str,
-    seed: int,
-    tau_min: int,
-    tau_max: int,
-    pc_alpha: float,
-    alpha: float,
-    assumptions: dict[int, dict[tuple[int, int], str]],
-) -> _Matrices:
-    from sklearn.exceptions import ConvergenceWarning
-    from tigramite.pcmci import PCMCI
-
-    pcmci = PCMCI(
-        dataframe=to_dataframe(datasets, variables),
-        cond_ind_test=make_test(test, seed=seed),
-        verbosity=0,
-    )
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", ConvergenceWarning)
-        try:
-            # run_pcmci = run_pc_stable + run_mci; split so that a required link ('-->') is a
-            # fixed parent in the PC step yet still tested in MCI (tigramite would give it
-            # p = 0, value = 1 untested).
-            parents = pcmci.run_pc_stable(
-                link_assumptions=assumptions, tau_min=tau_min, tau_max=tau_max, pc_alpha=pc_alpha
-            )
-            tested = {j: {k: "-?>" for k in links} for j, links in assumptions.items()}
-            results = pcmci.run_mci(
-                link_assumptions=tested,
-                tau_min=tau_min,
-                tau_max=tau_max,
-                parents=parents,
-                alpha_level=alpha,
-            )
-        except (ValueError, np.linalg.LinAlgError) as err:
-            raise CausalError(f"PCMCI failed ({test}): {err}") from err
-    if caught:
-        log.debug("PCMCI: %d library warnings, first: %s", len(caught), caught[0].message)
-    graph = np.asarray(results["graph"]) == "-->"
-    return graph, np.asarray(results["val_matrix"]), np.asarray(results["p_matrix"])
-
-
 def discover(
     data: pa.Table | str | Path,
     *,
@@ -144,6 +96,7 @@ def discover(
     min_length: int = 10,
     max_samples: int | None = None,
     skip_bad_agents: bool = False,
+    map_fn: MapFn | None = None,
 ) -> CausalGraph:
     """Discover the lagged causal graph of a features table (or features folder).
 
@@ -154,6 +107,10 @@ def discover(
     link the share of resamples in which it is significant. ``max_samples`` caps the time steps
     analysed (evenly spread blocks; GPDC costs ~T^3). The result is a pure function of the data
     and the parameters.
+
+    ``map_fn`` (``map``-like, e.g. :func:`hsitool.causal.parallel.client_map` of a Dask client)
+    runs each PCMCI step as one task per target variable (:mod:`hsitool.causal.parallel`);
+    the graph is the same as without it.
     """
     if test not in TEST_NAMES:
         raise CausalError(f"unknown test '{test}' (choose from {', '.join(TEST_NAMES)})")
@@ -195,10 +152,17 @@ def discover(
         series.n_samples,
         ", ".join(names),
     )
-    found, val, pval = _run_pcmci(
-        [s.values for s in series.series], names, seed=seed, assumptions=assumptions, **run
+    found, val, pval = run_pcmci(
+        [s.values for s in series.series],
+        names,
+        seed=seed,
+        assumptions=assumptions,
+        map_fn=map_fn,
+        **run,
     )
-    confidence = _bootstrap(series, bootstrap, block_length, min_length, seed, assumptions, run)
+    confidence = _bootstrap(
+        series, bootstrap, block_length, min_length, seed, assumptions, run, map_fn
+    )
     params: dict[str, Any] = {
         "variables": names,
         "scenario": scenario,
@@ -254,6 +218,7 @@ def _bootstrap(
     seed: int,
     assumptions: dict[int, dict[tuple[int, int], str]],
     run: dict[str, Any],
+    map_fn: MapFn | None,
 ) -> np.ndarray | None:
     if n == 0:
         return None
@@ -264,8 +229,13 @@ def _bootstrap(
         for b in range(n):
             rng = np.random.default_rng([seed, b])
             datasets = block_bootstrap(series, rng, block=block, min_length=min_length)
-            found, _, _ = _run_pcmci(
-                datasets, series.variables, seed=seed + b + 1, assumptions=assumptions, **run
+            found, _, _ = run_pcmci(
+                datasets,
+                series.variables,
+                seed=seed + b + 1,
+                assumptions=assumptions,
+                map_fn=map_fn,
+                **run,
             )
             counts = found.astype(np.int64) if counts is None else counts + found
             bar.advance()
@@ -314,10 +284,13 @@ def _to_graph(
 def run_discover(
     features_dir: str | Path,
     out_dir: str | Path,
+    *,
+    map_fn: MapFn | None = None,
     **options: Any,
 ) -> CausalGraph:
     """:func:`discover` on a features folder; writes graph.json, graph.png, graph.md, manifest.
 
+    ``map_fn`` is passed to :func:`discover` (where the tests run; not recorded in the graph).
     The folder is written whole or not at all (:func:`hsitool.atomic.atomic_dir`).
     """
     from hsitool.atomic import atomic_dir
@@ -326,7 +299,7 @@ def run_discover(
     from hsitool.manifest import write_manifest
 
     features_dir = Path(features_dir)
-    graph = discover(features_dir, **options)
+    graph = discover(features_dir, map_fn=map_fn, **options)
     with atomic_dir(out_dir) as tmp:
         graph.write(tmp / "graph.json")
         draw_graph(graph, tmp / "graph.png")
