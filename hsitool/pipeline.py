@@ -67,23 +67,17 @@ class PipelineResult:
 
 def _log_rate(log_path: Path) -> float | None:
     """The log's sampling rate: the source frame rate, else the median per-agent step."""
-    import numpy as np
-    import pyarrow.compute as pc
-
-    from hsitool.ingest import read_metadata, read_tracks
+    from hsitool.errors import FeaturesError
+    from hsitool.features.compute import median_step
+    from hsitool.ingest import read_metadata
 
     rate = read_metadata(log_path).get("frame_rate_hz", "")
     if rate:
         return float(rate)
-    for batch in read_tracks(log_path, batch_rows=65_536):
-        t = batch.column("t").to_numpy()
-        ids = pc.dictionary_encode(batch.column("agent_id")).indices.to_numpy()
-        order = np.lexsort((t, ids))
-        same = ids[order][1:] == ids[order][:-1]
-        steps = np.diff(t[order])[same]
-        steps = steps[steps > 0]
-        return float(1.0 / np.median(steps)) if len(steps) else None
-    return None
+    try:
+        return 1.0 / median_step(log_path)
+    except FeaturesError:
+        return None
 
 
 def _resolve_rate(rate: float | str | None, log_path: Path) -> float | None:

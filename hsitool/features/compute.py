@@ -32,7 +32,7 @@ from hsitool.features.segment import SegmentWriter
 from hsitool.features.store import FEATURES_SUBDIR, REPORT_NAME
 from hsitool.features.stream import AgentTable, FeatureStream
 
-__all__ = ["FeaturesSummary", "compute_features"]
+__all__ = ["FeaturesSummary", "compute_features", "median_step"]
 
 log = logging.getLogger(__name__)
 
@@ -65,7 +65,7 @@ class FeaturesSummary:
         )
 
 
-def _median_step(log_path: Path) -> float:
+def median_step(log_path: Path) -> float:
     """Median time between consecutive observations of the same agent in the log's first
     65 536 rows (a fixed amount, so the result does not depend on any chunk size)."""
     from hsitool.ingest import read_tracks
@@ -171,7 +171,7 @@ def compute_features(
     )
     meta = read_metadata(log_path)
     src_rate = float(meta["frame_rate_hz"]) if meta.get("frame_rate_hz") else None
-    rate_hz = p.rate or src_rate or 1.0 / _median_step(log_path)
+    rate_hz = p.rate or src_rate or 1.0 / median_step(log_path)
     max_gap = p.max_gap or max(5.0 / rate_hz, 2.0 / src_rate if src_rate else 0.0, 0.5)
     p = p.resolved(rate_hz, max_gap)
     dt = 1.0 / rate_hz
