@@ -269,6 +269,18 @@ def iter_frames(
         yield t, np.frombuffer(raw, dtype=POINT_DTYPE, count=n)
 
 
+def _load_registry(path: str | Path, registry: dict[int, tuple[str, str]]) -> None:
+    """Add every agent of the log's registry to ``registry`` (index -> (agent_id, kind))."""
+    agents = read_agents(path)
+    for i, a, k in zip(
+        agents["index"].to_pylist(),
+        agents["agent_id"].to_pylist(),
+        agents["kind"].to_pylist(),
+        strict=True,
+    ):
+        registry[i] = (a, k)
+
+
 def read_tracks(
     path: str | Path,
     *,
@@ -286,14 +298,7 @@ def read_tracks(
     agent_cls = custom_messages()["AgentInfo"]
     registry: dict[int, tuple[str, str]] = {}
     if start is not None:  # registry messages before ``start`` would be skipped: read it all
-        preload = read_agents(path)
-        for i, a, k in zip(
-            preload["index"].to_pylist(),
-            preload["agent_id"].to_pylist(),
-            preload["kind"].to_pylist(),
-            strict=True,
-        ):
-            registry[i] = (a, k)
+        _load_registry(path, registry)
     ids = pa.array([], pa.string())
     kinds = pa.array([], pa.string())
     n_known = -1
@@ -307,14 +312,7 @@ def read_tracks(
         if len(registry) != n_known:
             if max_index not in registry or len(registry) <= max_index:
                 # a foreign file may register agents after their first step: read all of them
-                full = read_agents(path)
-                for i, a, k in zip(
-                    full["index"].to_pylist(),
-                    full["agent_id"].to_pylist(),
-                    full["kind"].to_pylist(),
-                    strict=True,
-                ):
-                    registry[i] = (a, k)
+                _load_registry(path, registry)
             n = max(registry) + 1 if registry else 0
             ids = pa.array([registry.get(i, ("", ""))[0] for i in range(n)], pa.string())
             kinds = pa.array([registry.get(i, ("", ""))[1] for i in range(n)], pa.string())
