@@ -297,9 +297,9 @@ def _write_report(
     seconds: Mapping[str, float],
 ) -> None:
     from hsitool.atomic import atomic_write_text
-    from hsitool.causal.report import lag_text, trace_name
+    from hsitool.causal.report import lag_text, metrics_markdown, trace_name
 
-    table = _table_lines((path.parent / "predict" / "metrics.md").read_text())
+    table = _table_lines(metrics_markdown(prediction))
     links = "\n".join(
         f"- {x.source}(t-{x.lag}) -> {x.target}(t): strength {x.strength:.3f}, "
         f"p {x.p_value:.3g}" + ("" if x.confidence is None else f", confidence {x.confidence:.2f}")
