@@ -8,6 +8,7 @@ from typing import Annotated, Any
 
 import typer
 
+from hsitool.causal.cli import split_list
 from hsitool.errors import BatchError
 
 __all__ = ["parse_options", "register"]
@@ -86,7 +87,7 @@ def register(app: typer.Typer) -> None:
         """
         from hsitool.batch import run
 
-        names = [s.strip() for s in stages.split(",") if s.strip()]
+        names = split_list(stages) or []
         summary = run(
             inputs,
             out,

@@ -10,6 +10,7 @@ from typing import Annotated
 
 import typer
 
+from hsitool.causal.cli import split_list
 from hsitool.errors import VizError
 
 __all__ = ["connect_url", "register"]
@@ -29,13 +30,6 @@ def connect_url(addr: str) -> str:
     if re.fullmatch(r"[\w.\-]+:\d+", addr):
         return f"rerun+http://{addr}/proxy"
     raise VizError(f"--connect {addr}: expected PORT, HOST:PORT or a rerun+http:// URL")
-
-
-def _agents(value: str | None) -> list[str] | None:
-    if not value:
-        return None
-    ids = [a.strip() for a in value.split(",") if a.strip()]
-    return ids or None
 
 
 def viz(
@@ -93,7 +87,7 @@ def viz(
         raise VizError("nothing to do: give --save OUT.rrd, --connect ADDR or --serve")
     if screenshot is not None and save is None:
         raise VizError("--screenshot needs --save OUT.rrd")
-    ids = _agents(agents)
+    ids = split_list(agents)
     url = connect_url(connect) if connect else None
     common = dict(
         features=features, graph=graph, predictions=predictions, agents=ids, start=start, end=end
