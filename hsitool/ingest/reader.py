@@ -246,15 +246,12 @@ def _seconds(stamp: int) -> float:
     return (stamp // 1000) / 1e6 if stamp % 1000 == 0 else stamp / 1e9
 
 
-def _decoded(
-    path: str | Path, topics: Sequence[str] | None, start: float | None, end: float | None
-) -> Iterator[tuple[float, int, bytes]]:
-    for stamp, _topic, data in _iter_payloads(path, topics or [TRACKS_TOPIC], start, end):
-        try:
-            n, raw = _points_bytes(data)
-        except Exception as err:  # protobuf DecodeError and layout errors
-            raise InputError(path, f"bad /tracks message at log_time {stamp} ({err})") from err
-        yield _seconds(stamp), n, raw
+def _track_points(path: str | Path, stamp: int, data: bytes) -> tuple[int, bytes]:
+    """:func:`_points_bytes` of one /tracks message; a bad one is an :class:`InputError`."""
+    try:
+        return _points_bytes(data)
+    except Exception as err:  # protobuf DecodeError and layout errors
+        raise InputError(path, f"bad /tracks message at log_time {stamp} ({err})") from err
 
 
 def iter_frames(
@@ -265,8 +262,9 @@ def iter_frames(
     end: float | None = None,
 ) -> Iterator[tuple[float, np.ndarray]]:
     """Yield ``(t, points)`` per time step; ``points`` has :data:`POINT_DTYPE`."""
-    for t, n, raw in _decoded(path, topics, start, end):
-        yield t, np.frombuffer(raw, dtype=POINT_DTYPE, count=n)
+    for stamp, _topic, data in _iter_payloads(path, topics or [TRACKS_TOPIC], start, end):
+        n, raw = _track_points(path, stamp, data)
+        yield _seconds(stamp), np.frombuffer(raw, dtype=POINT_DTYPE, count=n)
 
 
 def _load_registry(path: str | Path, registry: dict[int, tuple[str, str]]) -> None:
@@ -342,10 +340,7 @@ def read_tracks(
             m = agent_cls.FromString(data)
             registry[m.index] = (m.id, m.kind)
             continue
-        try:
-            n, raw = _points_bytes(data)
-        except Exception as err:  # protobuf DecodeError and layout errors
-            raise InputError(path, f"bad /tracks message at log_time {stamp} ({err})") from err
+        n, raw = _track_points(path, stamp, data)
         if not n:
             continue
         raws.append(raw)
