@@ -18,7 +18,6 @@ trains on at most ``max_train`` = 500 samples (exact GPR costs ~n^3).
 
 from __future__ import annotations
 
-import json
 import logging
 import os
 import shutil
@@ -152,6 +151,7 @@ def run_pipeline(
     from hsitool.causal import run_discover, run_predict
     from hsitool.errors import HsiError
     from hsitool.features import compute_features
+    from hsitool.report import write_report
 
     if fmt not in FORMATS:
         raise HsiError(f"unknown format {fmt!r} (choose from {', '.join(FORMATS)})")
@@ -247,7 +247,7 @@ def run_pipeline(
     )
     lap("viz")
     report = out / "report.md"
-    _write_report(report, params, ingest_line, fsum.line(), graph, prediction, recording, seconds)
+    write_report(report, params, ingest_line, fsum.line(), graph, prediction, recording, seconds)
     return PipelineResult(
         out,
         log_path,
@@ -284,86 +284,6 @@ def _ingest(
         f"{src} ({fmt}): {s.rows_read} rows read, {s.rows_written} written, {s.frames} frames, "
         f"{s.agents} agents; dropped: {dropped}"
     )
-
-
-def _write_report(
-    path: Path,
-    params: Mapping[str, Any],
-    ingest_line: str,
-    features_line: str,
-    graph: CausalGraph,
-    prediction: PredictionResult,
-    viz: Path | None,
-    seconds: Mapping[str, float],
-) -> None:
-    from hsitool.atomic import atomic_write_text
-    from hsitool.causal.report import lag_text, metrics_markdown, trace_name
-
-    table = _table_lines(metrics_markdown(prediction))
-    links = "\n".join(
-        f"- {x.source}(t-{x.lag}) -> {x.target}(t): strength {x.strength:.3f}, "
-        f"p {x.p_value:.3g}" + ("" if x.confidence is None else f", confidence {x.confidence:.2f}")
-        for x in graph.links
-    )
-    data = graph.params.get("data", {})
-    lines = [
-        f"# hsitool pipeline report: {Path(str(params['src'])).name}",
-        "",
-        f"Scenario **{params['scenario']}**; variables {', '.join(graph.variables)}.",
-        "",
-        "## Stages",
-        "",
-        f"- ingest: {ingest_line} -> [log.mcap](log.mcap)",
-        f"- features: {features_line}",
-        f"- discover: PCMCI `{graph.test}`, {lag_text(graph.tau_min, graph.tau_max)}, alpha "
-        f"{graph.alpha}, on {data.get('n_samples')} samples in {data.get('n_series')} series "
-        f"([graph.json](graph/graph.json), [summary](graph/graph.md))",
-        f"- predict: GPR `{prediction.params['gp']}`, split {prediction.split['train_fraction']} "
-        f"per series, horizon {prediction.split['horizon']} ([metrics.json](predict/metrics.json))",
-        "- viz: " + (f"[{viz.name}]({viz.name}), view: `rerun {viz.name}`" if viz else "not run"),
-        "",
-        "## Causal graph",
-        "",
-        "![causal graph](graph/graph.png)",
-        "",
-        links or "No significant cross links.",
-        "",
-        "Auto-links: "
-        + (", ".join(f"{k} ({a.strength:.3f})" for k, a in graph.autodependency.items()) or "none"),
-        "",
-        "## Prediction (mean NMAE, as in the paper's Table 1)",
-        "",
-        *table,
-        "",
-        "![NMAE](predict/nmae.png)",
-        "",
-        *[f"![{v}](predict/{trace_name(v)})" for v in prediction.variables],
-        "",
-    ]
-    if prediction.notes:
-        lines += ["Notes:", "", *[f"- {n}" for n in prediction.notes], ""]
-    lines += [
-        "## Parameters",
-        "",
-        "```json",
-        json.dumps(dict(params), indent=2),
-        "```",
-        "",
-        "Stage times [s]: " + ", ".join(f"{k} {v:g}" for k, v in seconds.items()),
-        "",
-    ]
-    atomic_write_text(path, "\n".join(lines))
-
-
-def _table_lines(metrics_md: str) -> list[str]:
-    """The first markdown table (the NMAE table) of metrics.md."""
-    out: list[str] = []
-    for line in metrics_md.splitlines():
-        if line.startswith("|"):
-            out.append(line)
-        elif out:
-            break
-    return out
 
 
 def pipeline_cmd(

@@ -1,0 +1,97 @@
+"""report.md of one pipeline run: links the graph, the NMAE table and the plots, with the
+parameters and stage times (written last, by :func:`hsitool.pipeline.run_pipeline`)."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from hsitool.causal.graph import CausalGraph
+    from hsitool.causal.predict import PredictionResult
+
+__all__ = ["write_report"]
+
+
+def write_report(
+    path: Path,
+    params: Mapping[str, Any],
+    ingest_line: str,
+    features_line: str,
+    graph: CausalGraph,
+    prediction: PredictionResult,
+    viz: Path | None,
+    seconds: Mapping[str, float],
+) -> None:
+    """Write the pipeline's report.md at ``path`` (atomically): stages, graph, NMAE table,
+    plots, parameters and stage times."""
+    from hsitool.atomic import atomic_write_text
+    from hsitool.causal.report import lag_text, metrics_markdown, trace_name
+
+    table = _table_lines(metrics_markdown(prediction))
+    links = "\n".join(
+        f"- {x.source}(t-{x.lag}) -> {x.target}(t): strength {x.strength:.3f}, "
+        f"p {x.p_value:.3g}" + ("" if x.confidence is None else f", confidence {x.confidence:.2f}")
+        for x in graph.links
+    )
+    data = graph.params.get("data", {})
+    lines = [
+        f"# hsitool pipeline report: {Path(str(params['src'])).name}",
+        "",
+        f"Scenario **{params['scenario']}**; variables {', '.join(graph.variables)}.",
+        "",
+        "## Stages",
+        "",
+        f"- ingest: {ingest_line} -> [log.mcap](log.mcap)",
+        f"- features: {features_line}",
+        f"- discover: PCMCI `{graph.test}`, {lag_text(graph.tau_min, graph.tau_max)}, alpha "
+        f"{graph.alpha}, on {data.get('n_samples')} samples in {data.get('n_series')} series "
+        f"([graph.json](graph/graph.json), [summary](graph/graph.md))",
+        f"- predict: GPR `{prediction.params['gp']}`, split {prediction.split['train_fraction']} "
+        f"per series, horizon {prediction.split['horizon']} ([metrics.json](predict/metrics.json))",
+        "- viz: " + (f"[{viz.name}]({viz.name}), view: `rerun {viz.name}`" if viz else "not run"),
+        "",
+        "## Causal graph",
+        "",
+        "![causal graph](graph/graph.png)",
+        "",
+        links or "No significant cross links.",
+        "",
+        "Auto-links: "
+        + (", ".join(f"{k} ({a.strength:.3f})" for k, a in graph.autodependency.items()) or "none"),
+        "",
+        "## Prediction (mean NMAE, as in the paper's Table 1)",
+        "",
+        *table,
+        "",
+        "![NMAE](predict/nmae.png)",
+        "",
+        *[f"![{v}](predict/{trace_name(v)})" for v in prediction.variables],
+        "",
+    ]
+    if prediction.notes:
+        lines += ["Notes:", "", *[f"- {n}" for n in prediction.notes], ""]
+    lines += [
+        "## Parameters",
+        "",
+        "```json",
+        json.dumps(dict(params), indent=2),
+        "```",
+        "",
+        "Stage times [s]: " + ", ".join(f"{k} {v:g}" for k, v in seconds.items()),
+        "",
+    ]
+    atomic_write_text(path, "\n".join(lines))
+
+
+def _table_lines(metrics_md: str) -> list[str]:
+    """The first markdown table (the NMAE table) of metrics.md."""
+    out: list[str] = []
+    for line in metrics_md.splitlines():
+        if line.startswith("|"):
+            out.append(line)
+        elif out:
+            break
+    return out
