@@ -98,15 +98,10 @@ def _resolve_goals(log_path: Path, p: FeatureParams, max_gap: float) -> tuple[Go
         return goals, "log"
     if p.goals == "auto":
         miner = GoalMiner(max_gap=max(max_gap, 1.0))
-        lookup: dict[str, int] = {}
+        seen = AgentTable(None)
         for batch in read_tracks(log_path, batch_rows=p.chunk_rows):
-            enc = pc.dictionary_encode(batch.column("agent_id"))
-            local = np.array(
-                [lookup.setdefault(a, len(lookup)) for a in enc.dictionary.to_pylist()]
-            )
-            code = local[enc.indices.to_numpy()] if len(local) else np.zeros(0, np.int64)
             miner.push(
-                code,
+                seen.codes(batch),
                 batch.column("t").to_numpy(),
                 batch.column("x").to_numpy(),
                 batch.column("y").to_numpy(),
