@@ -14,7 +14,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 from hsitool.errors import InputError
-from hsitool.ingest.textio import Block, iter_blocks, time_order_mask
+from hsitool.ingest.textio import DEFAULT_BLOCK_BYTES, Block, iter_blocks, time_order_mask
 from hsitool.ingest.writer import TrackWriter
 
 __all__ = [
@@ -46,7 +46,7 @@ class ConvertContext:
 
     goals: pa.Table | None = None
     on_bad: str = "error"
-    block_bytes: int = 16 * 1024 * 1024
+    block_bytes: int = DEFAULT_BLOCK_BYTES
     advance: Advance | None = None
     conversions: list[str] = field(default_factory=list)
 

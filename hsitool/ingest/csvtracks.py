@@ -28,7 +28,7 @@ from hsitool.ingest.common import (
     unit_scale,
 )
 from hsitool.ingest.sortspill import ExternalSorter
-from hsitool.ingest.textio import WHITESPACE, check_on_bad
+from hsitool.ingest.textio import WHITESPACE, check_on_bad, is_number
 from hsitool.ingest.writer import SourceInfo, TrackWriter, WriteSummary
 
 __all__ = ["CsvColumns", "convert_csv"]
@@ -66,14 +66,6 @@ def _sep(sep: str) -> str:
 
 def _split(text: str, sep: str) -> list[str]:
     return text.split() if sep == WHITESPACE else [f.strip().strip('"') for f in text.split(sep)]
-
-
-def _is_num(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
 
 
 def _resolve(src: Path, spec: str | int, names: list[str], role: str, has_header: bool) -> str:
@@ -136,7 +128,7 @@ def convert_csv(
     )
     fields = _split(first, delim)
     if header is None:
-        header = not all(_is_num(f) for f in fields)
+        header = not all(is_number(f) for f in fields)
     first_line_no = len(_skipped) + 1
     if header:
         names = [f or f"_empty_{i}" for i, f in enumerate(fields)]

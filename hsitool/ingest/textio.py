@@ -25,6 +25,7 @@ __all__ = [
     "ON_BAD",
     "Block",
     "check_on_bad",
+    "is_number",
     "iter_blocks",
     "time_order_mask",
 ]
@@ -90,7 +91,8 @@ def _read_lines_blocks(
             yield buf[: cut + 1], cut + 1
 
 
-def _is_number(text: str) -> bool:
+def is_number(text: str) -> bool:
+    """Whether ``text`` parses as a float."""
     try:
         float(text)
     except ValueError:
@@ -134,7 +136,7 @@ def _diagnose(
             if pa.types.is_integer(types[name]):
                 ok = value.lstrip("+-").isdigit()
             else:
-                ok = _is_number(value)
+                ok = is_number(value)
             if not ok:
                 out.append((line, "non_numeric", name, f"not a number: {value[:40]!r}"))
                 break
