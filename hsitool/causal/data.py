@@ -33,6 +33,7 @@ __all__ = [
     "default_variables",
     "load_table",
     "scenario_of",
+    "select_rows",
     "to_dataframe",
 ]
 
@@ -135,6 +136,21 @@ def load_table(
         columns=["t", "agent_id", "segment", *variables],
         only_kept=only_kept,
     )
+
+
+def select_rows(table: pa.Table, agents: Sequence[str] | None, only_kept: bool) -> pa.Table:
+    """An in-memory features table as :func:`load_table` reads one: the given agents, kept
+    rows only when asked (and a ``kept`` column exists), a ``segment`` column, sorted by
+    ``agent_id, segment, t``."""
+    import pyarrow.compute as pc
+
+    if agents:
+        table = table.filter(pc.is_in(table.column("agent_id"), pa.array(list(agents))))
+    if only_kept and "kept" in table.column_names:
+        table = table.filter(pc.fill_null(table.column("kept"), False))
+    if "segment" not in table.column_names:
+        table = table.append_column("segment", pa.array(np.zeros(table.num_rows, np.int32)))
+    return table.sort_by([("agent_id", "ascending"), ("segment", "ascending"), ("t", "ascending")])
 
 
 def _column(table: pa.Table, name: str) -> np.ndarray:

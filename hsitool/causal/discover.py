@@ -25,6 +25,7 @@ from hsitool.causal.data import (
     default_variables,
     load_table,
     scenario_of,
+    select_rows,
 )
 from hsitool.causal.graph import AutoLink, CausalGraph, Link
 from hsitool.causal.parallel import MapFn, run_pcmci
@@ -197,17 +198,11 @@ def _as_table(
     if not isinstance(data, pa.Table):
         names = variables or default_variables(scenario or scenario_of(data))
         return load_table(data, names, agents=agents, only_kept=only_kept)
-    table = data
     if agents:
-        table = table.filter(pc.is_in(table.column("agent_id"), pa.array(list(agents))))
-        absent = set(agents) - set(table.column("agent_id").to_pylist())
+        absent = set(agents) - set(pc.unique(data.column("agent_id")).to_pylist())
         if absent:
             raise CausalError(f"no features for agents {sorted(absent)}")
-    if only_kept and "kept" in table.column_names:
-        table = table.filter(pc.fill_null(table.column("kept"), False))
-    if "segment" not in table.column_names:
-        table = table.append_column("segment", pa.array(np.zeros(table.num_rows, np.int32)))
-    return table.sort_by([("agent_id", "ascending"), ("segment", "ascending"), ("t", "ascending")])
+    return select_rows(data, agents, only_kept)
 
 
 def _bootstrap(

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
-from hsitool.causal.data import Series, build_series, load_table
+from hsitool.causal.data import Series, build_series, load_table, select_rows
 from hsitool.causal.graph import CausalGraph
 from hsitool.causal.metrics import error_metrics, near_zero_mean
 from hsitool.causal.regress import GP_KINDS, Regressor, make_regressor
@@ -181,7 +181,7 @@ def predict(
     kept = bool(g.params.get("only_kept", True)) if only_kept is None else only_kept
     agent_list = agents if agents is not None else g.params.get("agents")
     if isinstance(data, pa.Table):
-        table = _filter(data, agent_list, kept)
+        table = select_rows(data, agent_list, kept)
     else:
         table = load_table(data, names, agents=agent_list, only_kept=kept)
     series = build_series(
@@ -264,18 +264,6 @@ def predict(
     }
     traces = _traces(names, sp, pred_c, pred_n)
     return PredictionResult(results, mean, split, params, traces, notes)
-
-
-def _filter(table: pa.Table, agents: Sequence[str] | None, only_kept: bool) -> pa.Table:
-    import pyarrow.compute as pc
-
-    if agents:
-        table = table.filter(pc.is_in(table.column("agent_id"), pa.array(list(agents))))
-    if only_kept and "kept" in table.column_names:
-        table = table.filter(pc.fill_null(table.column("kept"), False))
-    if "segment" not in table.column_names:
-        table = table.append_column("segment", pa.array(np.zeros(table.num_rows, np.int32)))
-    return table.sort_by([("agent_id", "ascending"), ("segment", "ascending"), ("t", "ascending")])
 
 
 def _traces(names: list[str], sp: _Split, pred_c: np.ndarray, pred_n: np.ndarray) -> pa.Table:
