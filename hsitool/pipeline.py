@@ -89,29 +89,6 @@ def _resolve_rate(rate: float | str | None, log_path: Path) -> float | None:
     return None
 
 
-def _stage_viz(
-    log_path: Path,
-    out_dir: Path,
-    *,
-    features: Path,
-    graph_json: Path,
-    predictions: Path,
-    params: Mapping[str, Any],
-) -> Path | None:
-    """Write OUT_DIR/recording.rrd: the log, its features, the graph and the predictions."""
-    if not params.get("viz", True):
-        return None
-    from hsitool.viz import write_recording
-
-    return write_recording(
-        log_path,
-        out_dir / "recording.rrd",
-        features=features,
-        graph=graph_json,
-        predictions=predictions,
-    )
-
-
 def run_pipeline(
     src: str | Path,
     out_dir: str | Path,
@@ -237,14 +214,17 @@ def run_pipeline(
         "seed": seed,
         "viz": viz,
     }
-    recording = _stage_viz(
-        log_path,
-        out,
-        features=features,
-        graph_json=graph_dir / "graph.json",
-        predictions=predict_dir,
-        params=params,
-    )
+    recording = None
+    if viz:  # OUT_DIR/recording.rrd: the log, its features, the graph and the predictions
+        from hsitool.viz import write_recording
+
+        recording = write_recording(
+            log_path,
+            out / "recording.rrd",
+            features=features,
+            graph=graph_dir / "graph.json",
+            predictions=predict_dir,
+        )
     lap("viz")
     report = out / "report.md"
     write_report(report, params, ingest_line, fsum.line(), graph, prediction, recording, seconds)
