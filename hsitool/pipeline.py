@@ -316,6 +316,7 @@ def pipeline_cmd(
 
     Example: hsitool pipeline sample_logs/human_goal_thor.tsv --format thor -o out/
     """
+    from hsitool.causal.cli import split_list
     from hsitool.errors import HsiError
 
     try:
@@ -345,9 +346,7 @@ def pipeline_cmd(
         gp=gp,
         seed=seed,
         viz=viz,
-        ingest_options={"robots": [r.strip() for r in robot_ids.split(",") if r.strip()]}
-        if robot_ids
-        else None,
+        ingest_options={"robots": split_list(robot_ids) or []} if robot_ids else None,
     )
     m = result.prediction.mean
     typer.echo(
