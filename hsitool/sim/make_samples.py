@@ -14,6 +14,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import pyarrow.compute as pc
+
 from hsitool.sim.scenarios import simulate
 from hsitool.sim.writers import (
     atc_person_ids,
@@ -65,14 +67,9 @@ def make_samples(out_dir: str | Path) -> list[Path]:
         options: dict[str, Any] = {}
         if s.fmt == "atc":  # ATC has no kinds: name the robot's person id to the converter
             ids = atc_person_ids(result)
-            kinds = dict(
-                zip(
-                    result.tracks.column("agent_id").to_pylist(),
-                    result.tracks.column("kind").to_pylist(),
-                    strict=True,
-                )
-            )
-            options["robots"] = [ids[n] for n in result.agent_names() if kinds[n] == "robot"]
+            tracks = result.tracks
+            robots = tracks.filter(pc.equal(tracks.column("kind"), "robot")).column("agent_id")
+            options["robots"] = [ids[n] for n in pc.unique(robots).to_pylist()]
         convert(raw, mcap, fmt=s.fmt, goals=goals, **options)
         written += [raw, goals, mcap]
         log.info("sample %s: %s", s.stem, ", ".join(p.name for p in (raw, goals, mcap)))

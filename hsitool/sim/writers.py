@@ -167,9 +167,9 @@ def _dropouts(rng: np.random.Generator, n: int, prob: float) -> NDArray[np.bool_
 def atc_person_ids(result: SimResult, epoch: int = ATC_EPOCH) -> dict[str, int]:
     """ATC-style person ids: local first-seen time ``HHMMSS`` then a two-digit counter."""
     ids: dict[str, int] = {}
+    agent, t = result.tracks.column("agent_id"), result.tracks.column("t")
     for counter, name in enumerate(result.agent_names()):
-        tab = result.tracks.filter(pc.equal(result.tracks.column("agent_id"), name))
-        first = int(epoch + float(tab.column("t")[0].as_py())) + _JST
+        first = int(epoch + float(t[pc.index(agent, name).as_py()].as_py())) + _JST
         hh, mm, ss = (first // 3600) % 24, (first // 60) % 60, first % 60
         ids[name] = int(f"{hh}{mm:02d}{ss:02d}{counter % 100:02d}")
     return ids
