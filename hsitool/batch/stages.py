@@ -155,9 +155,8 @@ def _features(ctx: StageContext, options: dict[str, Any]) -> StageOutcome:
 
 
 def _discover(ctx: StageContext, options: dict[str, Any]) -> StageOutcome:
-    _api("hsitool.causal:run_discover")(ctx.features_dir, ctx.graph_dir, **options)
-    graph = json.loads((ctx.graph_dir / "graph.json").read_text())
-    links = [f"{a['source']}->{a['target']}" for a in graph.get("links", [])]
+    graph = _api("hsitool.causal:run_discover")(ctx.features_dir, ctx.graph_dir, **options)
+    links = [f"{x.source}->{x.target}" for x in graph.links]
     return StageOutcome(_listing(ctx, ctx.graph_dir), None, {"links": ", ".join(links)})
 
 
