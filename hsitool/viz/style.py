@@ -8,7 +8,6 @@ other special characters stay one path part. Two timelines carry every temporal 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -151,8 +150,3 @@ class TimeAxis:
             else rr.TimeColumn(TIME_TIMELINE, duration=t)
         )
         return [time_col, rr.TimeColumn(SAMPLE_TIMELINE, sequence=samples)]
-
-
-def ordered_unique(values: Sequence[str]) -> list[str]:
-    """Values in first-seen order without duplicates."""
-    return list(dict.fromkeys(values))
