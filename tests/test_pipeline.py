@@ -19,21 +19,9 @@ PREDICT_FILES = ("metrics.json", "metrics.md", "traces.parquet", "nmae.png", "ma
 
 
 def _sim_mcap(scenario: str, path: Path) -> Path:
-    from hsitool.sim import simulate
+    from hsitool.sim import simulate, write_mcap
 
-    result = simulate(scenario, seed=0, n_agents=2, duration=40.0, rate=10.0)
-    try:
-        from hsitool.sim import write_mcap  # type: ignore[attr-defined]
-    except ImportError:
-        from hsitool.ingest import SourceInfo, TrackWriter
-
-        info = SourceInfo("sim", "simulate", "test", run=result.run_name, frame_rate_hz=10.0)
-        with TrackWriter(path, info, goals=result.goals) as writer:
-            for batch in result.tracks.to_batches(max_chunksize=65_536):
-                writer.write_batch(batch)
-    else:
-        write_mcap(result, path)
-    return path
+    return write_mcap(simulate(scenario, seed=0, n_agents=2, duration=40.0, rate=10.0), path)
 
 
 def _check_artefacts(out: Path, variables: list[str]) -> dict[str, object]:
@@ -53,7 +41,7 @@ def _check_artefacts(out: Path, variables: list[str]) -> dict[str, object]:
     graph = json.loads((out / "graph" / "graph.json").read_text())
     assert graph["variables"] == variables
     metrics: dict[str, object] = json.loads((out / "predict" / "metrics.json").read_text())
-    assert set(metrics["variables"]) == set(variables)  # type: ignore[arg-type]
+    assert set(metrics["variables"]) == set(variables)  # type: ignore[call-overload]
     return metrics
 
 
