@@ -6,7 +6,6 @@ libraries inside the command bodies so that ``hsitool --help`` stays instant.
 
 from __future__ import annotations
 
-import logging
 import sys
 
 import typer
@@ -15,8 +14,6 @@ from hsitool import __version__
 from hsitool.errors import HsiError
 
 __all__ = ["app", "main"]
-
-log = logging.getLogger("hsitool")
 
 app = typer.Typer(
     name="hsitool",

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import logging
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -15,8 +14,6 @@ if TYPE_CHECKING:
     import pyarrow as pa
 
 __all__ = ["FORMATS", "convert"]
-
-log = logging.getLogger(__name__)
 
 FORMATS = ("thor", "thor-magni", "atc", "csv")
 

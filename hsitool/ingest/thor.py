@@ -15,7 +15,6 @@ unless ``keep_bodies``. Row accounting counts one candidate state per kept body 
 
 from __future__ import annotations
 
-import logging
 import re
 from pathlib import Path
 
@@ -38,7 +37,6 @@ from hsitool.ingest.writer import SourceInfo, TrackWriter, WriteSummary
 
 __all__ = ["NOT_AGENTS", "convert_thor", "convert_thor_mat", "convert_thor_tsv", "thor_kind"]
 
-log = logging.getLogger(__name__)
 
 #: Bodies that are not agents in THÖR (kept with ``keep_bodies``).
 NOT_AGENTS = frozenset({"L_frame", "Velodyne", "Helmet_1"})
