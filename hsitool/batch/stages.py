@@ -161,11 +161,10 @@ def _discover(ctx: StageContext, options: dict[str, Any]) -> StageOutcome:
 
 
 def _predict(ctx: StageContext, options: dict[str, Any]) -> StageOutcome:
-    _api("hsitool.causal:run_predict")(
+    result = _api("hsitool.causal:run_predict")(
         ctx.features_dir, ctx.graph_dir / "graph.json", ctx.predict_dir, **options
     )
-    metrics = json.loads((ctx.predict_dir / "metrics.json").read_text())
-    mean = metrics.get("mean", {})
+    mean = result.to_dict()["mean"]  # as in metrics.json: None where not finite
     info = {f"nmae_{k}": v for k, v in mean.items() if isinstance(v, int | float)}
     return StageOutcome(_listing(ctx, ctx.predict_dir), None, info)
 
