@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 
 from hsitool.ingest.schema import GOAL_SCHEMA
 
@@ -127,12 +128,7 @@ class SimResult:
 
     def agent_names(self) -> list[str]:
         """Agent names in order of first appearance."""
-        names: list[str] = []
-        seen: set[str] = set()
-        for name in self.tracks.column("agent_id").to_pylist():
-            if name not in seen:
-                seen.add(name)
-                names.append(name)
+        names: list[str] = pc.unique(self.tracks.column("agent_id")).to_pylist()
         return names
 
 
