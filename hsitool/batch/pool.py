@@ -21,6 +21,7 @@ from typing import Any
 
 from hsitool.atomic import atomic_dir
 from hsitool.errors import BatchError
+from hsitool.features.store import FEATURES_SUBDIR
 from hsitool.manifest import file_sha256, read_manifest, write_manifest
 
 __all__ = [
@@ -47,13 +48,13 @@ def feature_logs(out_dir: Path) -> list[str]:
     return sorted(
         d.name
         for d in out_dir.iterdir()
-        if d.is_dir() and d.name[:1] not in "._" and (d / "features" / "features").is_dir()
+        if d.is_dir() and d.name[:1] not in "._" and (d / "features" / FEATURES_SUBDIR).is_dir()
     )
 
 
 def _fingerprint(features_dir: Path) -> str:
     manifest = features_dir / "manifest.json"
-    return file_sha256(manifest if manifest.is_file() else features_dir / "features")
+    return file_sha256(manifest if manifest.is_file() else features_dir / FEATURES_SUBDIR)
 
 
 def _common_params(out_dir: Path, logs: Sequence[str]) -> dict[str, Any]:
@@ -109,7 +110,7 @@ def pool_features(out_dir: str | Path, logs: Sequence[str] | None = None) -> Pat
     """
     out = Path(out_dir)
     names = sorted(logs) if logs is not None else feature_logs(out)
-    missing = [n for n in names if not (out / n / "features" / "features").is_dir()]
+    missing = [n for n in names if not (out / n / "features" / FEATURES_SUBDIR).is_dir()]
     if missing:
         raise BatchError(f"{out}: no features for log(s) {missing}")
     if not names:
@@ -123,9 +124,11 @@ def pool_features(out_dir: str | Path, logs: Sequence[str] | None = None) -> Pat
     params = _common_params(out, names)
     counts: dict[str, dict[str, int]] = {}
     with atomic_dir(dest) as tmp:
-        (tmp / "features").mkdir()
+        (tmp / FEATURES_SUBDIR).mkdir()
         for name in names:
-            agents, rows = _pool_log(name, out / name / "features" / "features", tmp / "features")
+            agents, rows = _pool_log(
+                name, out / name / "features" / FEATURES_SUBDIR, tmp / FEATURES_SUBDIR
+            )
             counts[name] = {"agents": agents, "rows": rows}
         write_manifest(
             tmp,
@@ -184,7 +187,7 @@ def discover_pooled(
 
     out = Path(out_dir)
     pooled, dest = out / POOLED_DIR, out / POOLED_GRAPH_DIR
-    if not (pooled / "features").is_dir():
+    if not (pooled / FEATURES_SUBDIR).is_dir():
         raise BatchError(f"{out}: no pooled features (run pool_features first)")
     opts = dict(options or {})
     digest = file_sha256(pooled)

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from hsitool.errors import BatchError, HsiError
+from hsitool.features.store import FEATURES_SUBDIR
 from hsitool.progress import progress
 
 from .names import log_names
@@ -194,7 +195,7 @@ def _pool(client: Client, out: Path, results: Sequence[LogResult]) -> str | None
     names = [
         r.name
         for r in results
-        if r.status in ("ok", "skipped") and (out / r.name / "features" / "features").is_dir()
+        if r.status in ("ok", "skipped") and (out / r.name / "features" / FEATURES_SUBDIR).is_dir()
     ]
     if not names:
         return None
