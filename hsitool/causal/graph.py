@@ -121,6 +121,8 @@ class CausalGraph:
     @classmethod
     def from_dict(cls, doc: Mapping[str, Any]) -> CausalGraph:
         """Rebuild a graph from its JSON form; raises KeyError/TypeError/ValueError when bad."""
+        if not isinstance(doc["variables"], list):
+            raise TypeError("'variables' must be a list of names")
         variables = [str(v) for v in doc["variables"]]
         links = [
             Link(

@@ -66,3 +66,12 @@ def test_bad_graph_file_is_input_error(tmp_path: Path) -> None:
     bad.write_text(json.dumps({"variables": ["a"], "links": [{"source": "zz", "target": "a"}]}))
     with pytest.raises(InputError, match="unknown variable 'zz'"):
         CausalGraph.read(bad)
+
+
+def test_from_dict_rejects_variables_given_as_a_string() -> None:
+    import pytest
+
+    from hsitool.causal.graph import CausalGraph
+
+    with pytest.raises(TypeError, match="variables"):
+        CausalGraph.from_dict({"variables": "vd", "links": []})
