@@ -145,42 +145,20 @@ def drop_null_rows(
 ) -> pa.Table:
     """Rows with a null in a required column: an error naming the line, or dropped and counted."""
     mask = None
-    first_col = ""
     for name in columns:
         col = table.column(name)
         if col.null_count:
             nulls = col.is_null()
-            if mask is None:
-                first_col = name
-                mask = nulls
-            else:
-                mask = pc.or_(mask, nulls)
+            mask = nulls if mask is None else pc.or_(mask, nulls)
     if mask is None:
         return table
     arr = np.asarray(mask.to_numpy(zero_copy_only=False), dtype=bool)
     if on_bad == "error":
         row = int(np.argmax(arr))
-        field_name = next(c for c in columns if table.column(c)[row].as_py() is None) or first_col
+        field_name = next(c for c in columns if table.column(c)[row].as_py() is None)
         raise InputError(block.path, "missing value", line=block.line_of_row(row), field=field_name)
     bad["missing_value"] += int(arr.sum())
     return table.filter(pa.array(~arr))
-
-
-def flush_bad(writer: TrackWriter, bad: Counter[str], per_line: int = 1) -> None:
-    """Count skipped lines (``per_line`` states each) as read and dropped by reason."""
-    for reason, n in bad.items():
-        writer.count_read(n * per_line)
-        writer.count_dropped(reason, n * per_line)
-    bad.clear()
-
-
-def blocks_with_bad(
-    blocks: Iterator[Block], writer: TrackWriter, per_line: int = 1
-) -> Iterator[Block]:
-    """Pass blocks through, accounting the lines the block reader skipped."""
-    for block in blocks:
-        flush_bad(writer, block.bad, per_line)
-        yield block
 
 
 @dataclass
@@ -224,7 +202,12 @@ class RowAccounting:
             advance=self.ctx.advance,
             **options,
         )
-        for block in blocks_with_bad(blocks, self.writer, self.per_line):
+        for block in blocks:
+            # lines the block reader skipped: read and dropped, ``per_line`` states each
+            for reason, n in block.bad.items():
+                self.writer.count_read(n * self.per_line)
+                self.writer.count_dropped(reason, n * self.per_line)
+            block.bad.clear()
             if block.table.num_rows:
                 yield block
 
