@@ -22,11 +22,11 @@ import functools
 import os
 import threading
 from collections.abc import Callable, Iterator
-from typing import ParamSpec, TypeVar
+from typing import ParamSpec, TypeVar, cast
 
 from hsitool.errors import HsiError
 
-__all__ = ["THREADS_ENV", "blas_threads", "pinned", "small_matrix_threads"]
+__all__ = ["THREADS_ENV", "blas_threads", "pinned", "prefetch", "small_matrix_threads"]
 
 THREADS_ENV = "HSITOOL_BLAS_THREADS"
 
@@ -79,3 +79,59 @@ def pinned(fn: Callable[_P, _R]) -> Callable[_P, _R]:
 
     wrapper.pins_threads = True  # type: ignore[attr-defined]  # checked by the tests
     return wrapper
+
+
+_T = TypeVar("_T")
+_DONE = object()
+
+
+def prefetch(items: Iterator[_T], depth: int = 2, name: str = "hsitool-prefetch") -> Iterator[_T]:
+    """Iterate ``items`` on a background thread, at most ``depth`` items ahead of the consumer.
+
+    For a reader whose work releases the GIL (decompression, NumPy) feeding a consumer that
+    computes: on two cores both run at once. The items and their order are those of
+    ``items``; an exception raised by it is re-raised here, at the item where it happened;
+    when the consumer stops early (break, exception, ``close()``) the thread stops at its next
+    item and ``items`` is closed on it.
+    """
+    import queue
+
+    q: queue.Queue[object] = queue.Queue(maxsize=max(depth, 1))
+    stop = threading.Event()
+
+    def put(obj: object) -> bool:
+        while not stop.is_set():
+            try:
+                q.put(obj, timeout=0.1)
+                return True
+            except queue.Full:
+                continue
+        return False
+
+    def run() -> None:
+        try:
+            for item in items:
+                if not put(item):
+                    break
+            else:
+                put(_DONE)
+        except BaseException as err:  # handed to the consumer
+            put(err)
+        finally:
+            close = getattr(items, "close", None)
+            if close is not None:
+                close()
+
+    thread = threading.Thread(target=run, name=name, daemon=True)
+    thread.start()
+    try:
+        while True:
+            obj = q.get()
+            if obj is _DONE:
+                return
+            if isinstance(obj, BaseException):
+                raise obj
+            yield cast(_T, obj)
+    finally:
+        stop.set()
+        thread.join()

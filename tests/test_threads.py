@@ -61,3 +61,38 @@ def test_pinned_decorator_runs_inside(monkeypatch: pytest.MonkeyPatch) -> None:
 def test_small_matrix_work_is_pinned(fn: object) -> None:
     """The stages and the GP work a user reaches (API or CLI) run pinned by default."""
     assert getattr(fn, "pins_threads", False), fn
+
+
+def test_prefetch_keeps_order_raises_where_the_source_did_and_stops_early() -> None:
+    from collections.abc import Iterator
+
+    from hsitool.threads import prefetch
+
+    assert list(prefetch(iter(range(100)), depth=3)) == list(range(100))
+
+    def failing() -> Iterator[int]:
+        yield 1
+        yield 2
+        raise ValueError("bad row 3")
+
+    got: list[int] = []
+    with pytest.raises(ValueError, match="bad row 3"):
+        for item in prefetch(failing()):
+            got.append(item)
+    assert got == [1, 2]
+
+    closed: list[bool] = []
+
+    def endless() -> Iterator[int]:
+        try:
+            i = 0
+            while True:
+                yield i
+                i += 1
+        finally:
+            closed.append(True)
+
+    gen = prefetch(endless(), depth=2)
+    assert [next(gen) for _ in range(5)] == [0, 1, 2, 3, 4]
+    gen.close()  # the consumer stops: the thread stops and closes the source
+    assert closed == [True]

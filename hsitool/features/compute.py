@@ -178,11 +178,13 @@ def compute_features(
     See ``docs/features.md`` for the columns and the method. ``out_dir`` is replaced whole; an
     existing folder that is not a features output is refused unless ``force``.
     """
-    from hsitool.ingest import read_agents, read_metadata, read_tracks
+    from hsitool.ingest import read_agents, read_metadata
+    from hsitool.ingest.reader import read_track_points
     from hsitool.manifest import write_manifest
     from hsitool.outputs import folder_output, guard
     from hsitool.params import from_plain, updated
     from hsitool.progress import progress
+    from hsitool.threads import prefetch
 
     started = time.perf_counter()
     log_path, out_dir = Path(log_path), Path(out_dir)
@@ -237,8 +239,10 @@ def compute_features(
         )
         try:
             with progress("features", total=total_rows or None) as bar:
-                for batch in read_tracks(log_path, batch_rows=p.chunk_rows):
-                    stream.push(batch)
+                # the log is read and decompressed on a thread of its own, one batch ahead
+                points = read_track_points(log_path, batch_rows=p.chunk_rows)
+                for batch in prefetch(points, name="features-read"):
+                    stream.push_points(batch)
                     bar.advance(batch.num_rows)
                 stream.finish()
         except BaseException:

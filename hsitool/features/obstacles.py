@@ -1,15 +1,18 @@
 """Cross-agent step: the closest other agent at each time step and the VO against it.
 
 Works on a block of final resampled samples (every agent's state at each grid step in the block
-is known). The nearest-neighbour search runs for the whole block at once: each sample becomes the
-3-D point ``(x, y, (k - k0) * SEP)`` with ``SEP`` larger than any search radius, so one k-d tree
-query finds the nearest agent *at the same time step*; no loop over time steps.
+is known). The closest agent at the same time step comes from a compiled uniform-grid search
+(:mod:`hsitool.features.neighbours`). The ``sim-code`` risk sums over every obstacle within eta0:
+those pairs come from one k-d tree query over the block, each sample the 3-D point
+``(x, y, (k - k0) * SEP)`` with ``SEP`` larger than any search radius, so pairs never span two
+time steps.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from hsitool.features.neighbours import nearest_same_step
 from hsitool.features.vo import VOResult, vo_cone, vo_triangle
 
 __all__ = ["annotate_obstacles"]
@@ -46,36 +49,16 @@ def annotate_obstacles(
 
     ``eligible[code]`` says whether an agent counts as an obstacle (humans and robots).
     """
-    from scipy.spatial import cKDTree
-
     n = len(samples)
     if n == 0:
         return
-    k = samples["k"]
-    pts = np.column_stack([samples["x"], samples["y"], (k - k.min()).astype(np.float64) * _SEP])
-    elig_rows = np.flatnonzero(eligible[samples["code"]])
-    if len(elig_rows) == 0:
+    code = samples["code"]
+    elig = eligible[code]
+    if not elig.any():
         return
-    tree = cKDTree(pts[elig_rows], balanced_tree=False, compact_nodes=False)
-    kq = min(2, len(elig_rows))
-    # query in time-step order (consecutive queries then visit the same part of the tree:
-    # ~1/3 faster than agent order); each query's answer does not depend on the order
-    qorder = np.argsort(k, kind="stable")
-    qdist, qidx = tree.query(pts[qorder], k=kq, distance_upper_bound=search_range)
-    dist = np.empty((n, kq))
-    idx = np.empty((n, kq), np.intp)
-    dist[qorder] = qdist.reshape(n, kq)
-    idx[qorder] = qidx.reshape(n, kq)
-    if kq == 1:
-        dist = np.column_stack([dist, np.full(n, np.inf)])
-        idx = np.column_stack([idx, np.full(n, len(elig_rows))])
-    valid = idx < len(elig_rows)
-    cand = np.where(valid, elig_rows[np.minimum(idx, len(elig_rows) - 1)], -1)
-    rows = np.arange(n)
-    use0 = valid[:, 0] & (cand[:, 0] != rows)
-    use1 = ~use0 & valid[:, 1] & (cand[:, 1] != rows)
-    other = np.where(use0, cand[:, 0], np.where(use1, cand[:, 1], -1))
-    odist = np.where(use0, dist[:, 0], np.where(use1, dist[:, 1], np.nan))
+    other, odist = nearest_same_step(
+        samples["k"], code, samples["x"], samples["y"], elig, search_range
+    )
     has = other >= 0
     samples["ob"] = np.where(has, samples["code"][np.maximum(other, 0)], -1)
     samples["ob_dist"] = odist
@@ -95,6 +78,12 @@ def annotate_obstacles(
             samples[name][near] = getattr(res, name)
 
     if variant == "sim-code":
+        from scipy.spatial import cKDTree
+
+        k = samples["k"]
+        pts = np.column_stack([samples["x"], samples["y"], (k - k.min()).astype(np.float64) * _SEP])
+        elig_rows = np.flatnonzero(elig)
+        tree = cKDTree(pts[elig_rows], balanced_tree=False, compact_nodes=False)
         all_tree = cKDTree(pts, balanced_tree=False, compact_nodes=False)
         pairs = tree.sparse_distance_matrix(all_tree, eta0, output_type="ndarray")
         bi = elig_rows[pairs["i"]]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import itertools
 from collections.abc import Mapping
 from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -50,9 +51,15 @@ PARQUET_OPTIONS: dict[str, Any] = {
 class SegmentWriter:
     """Turns closed segments (SAMPLE_DTYPE rows) into features rows and Parquet part files.
 
-    Segments are finished many at once (vectorised); finished rows collect in memory and go to
-    ``part-<n>.parquet`` once ``file_rows`` are waiting (and at :meth:`close`).
+    Segments are finished many at once (vectorised) on one background thread (the caller goes
+    on resampling meanwhile; at most :data:`QUEUED` batches wait for it, which bounds memory);
+    finished rows collect and go to ``part-<n>.parquet`` once ``file_rows`` are waiting (and at
+    :meth:`close`). Everything the thread changes (counters, report, online goal state) is read
+    only after :meth:`close`. ``background = False`` (a subclass attribute) finishes in the
+    caller's thread instead, as each :meth:`add` returns.
     """
+
+    background = True
 
     def __init__(
         self,
@@ -80,17 +87,17 @@ class SegmentWriter:
         self.rows = 0
         self.kept = 0
         self.segments = 0
-        self.agents_written: set[int] = set()
+        self._written = np.zeros(0, bool)  # by code: the agent has rows
         self.goal_samples = 0  # samples with a current goal (goal coverage)
-        self.agents_with_goal: set[int] = set()
+        self._with_goal = np.zeros(0, bool)  # by code: the agent has a goal in some row
         self._goal_ids = pa.array(list(goals.ids), pa.string())
         self._pending: list[pa.Table] = []
         self._pending_rows = 0
         self._files = 0
-        # part files are written by one background thread (pyarrow releases the GIL), so
-        # encoding and compression overlap with the next segments' computation
-        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="features-parquet")
-        self._writes: list[Future[None]] = []
+        # segments are finished and part files written by one background thread (NumPy and
+        # pyarrow release the GIL), overlapping with the caller's resampling
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="features-finish")
+        self._jobs: list[Future[None]] = []
 
     def _goals(self, arr: Mapping[str, np.ndarray], starts: np.ndarray) -> np.ndarray:
         if self.params.goal_mode == "hindsight":
@@ -110,9 +117,10 @@ class SegmentWriter:
             )
         return out
 
-    def table(self, arr: Mapping[str, np.ndarray]) -> pa.Table:
+    def table(self, arr: Mapping[str, np.ndarray], view: _AgentsView) -> pa.Table:
         """Features of closed segments: ``arr`` (the sample fields as columns) sorted by
-        (code, seg, k), whole segments."""
+        (code, seg, k), whole segments; ``view``: the agents as they were when they were
+        handed over."""
         p = self.params
         n = len(arr["code"])
         code = arr["code"]
@@ -123,7 +131,7 @@ class SegmentWriter:
         g = self._goals(arr, starts)
         has_goal = g >= 0
         self.goal_samples += int(has_goal.sum())
-        self.agents_with_goal.update(np.unique(code[has_goal]).tolist())
+        self._with_goal = _mark(self._with_goal, code[has_goal])
         gi = np.maximum(g, 0)
         if len(self.goals):
             gx = np.where(has_goal, self.goals.x[gi], np.nan)
@@ -135,13 +143,13 @@ class SegmentWriter:
         theta, d_g = goal_terms(x, y, gx, gy, p.theta_wrap)
         raw_speed = np.hypot(arr["vx"], arr["vy"])
         v = raw_speed
-        positions = ~self.resampler.use_source[code]
+        positions = ~view.use_source[code]
         if (p.median_window or 1) > 1 and positions.any():
             v = np.where(positions, median_filter(raw_speed, p.median_window or 1, starts), v)
         take_code = pa.array(code.astype(np.int64))
-        ids, kinds = self.agents.arrays()
+        ids, kinds = view.ids, view.kinds
         cols: dict[str, Any] = {
-            "t": (self.resampler.origin or 0.0) + arr["k"].astype(np.float64) * self.dt,
+            "t": view.origin + arr["k"].astype(np.float64) * self.dt,
             "agent_id": ids.take(take_code),
             "kind": kinds.take(take_code),
             "segment": arr["seg"].astype(np.int32),
@@ -186,12 +194,12 @@ class SegmentWriter:
             for a, b in itertools.pairwise([*starts.tolist(), n]):
                 kept[a:b], rows = subsample_segment(values[a:b], cols["t"][a:b], p.steps, self.dt)
                 for row in rows:
-                    row["agent_id"] = self.agents.ids[int(code[a])]
+                    row["agent_id"] = str(ids[int(code[a])].as_py())
                     row["segment"] = int(arr["seg"][a])
                 self.report.extend(rows)
         cols["kept"] = kept
         self.segments += len(starts)
-        self.agents_written.update(np.unique(code).tolist())
+        self._written = _mark(self._written, code)
         return pa.table({f.name: cols[f.name] for f in self.schema}, schema=self.schema)
 
     def add(self, arr: np.ndarray) -> None:
@@ -208,7 +216,16 @@ class SegmentWriter:
         else:
             order = np.argsort(key, kind="stable")
             cols = {name: arr[name][order] for name in names}
-        table = self.table(cols)
+        ids, kinds = self.agents.arrays()
+        view = _AgentsView(ids, kinds, self.resampler.use_source, self.resampler.origin or 0.0)
+        if not self.background:
+            self._finish(cols, view)
+            return
+        self._wait(limit=QUEUED - 1)
+        self._jobs.append(self._pool.submit(self._finish, cols, view))
+
+    def _finish(self, cols: dict[str, np.ndarray], view: _AgentsView) -> None:
+        table = self.table(cols, view)
         self.rows += table.num_rows
         self.kept += int(np.count_nonzero(table.column("kept").to_numpy(zero_copy_only=False)))
         self._pending.append(table)
@@ -225,32 +242,67 @@ class SegmentWriter:
         self._pending, self._pending_rows = [], 0
         path = self.folder / f"part-{self._files:05d}.parquet"
         self._files += 1
-        self._wait(limit=1)  # at most two part files in memory at once
-        self._writes.append(self._pool.submit(pq.write_table, table, path, **PARQUET_OPTIONS))
+        pq.write_table(table, path, **PARQUET_OPTIONS)
 
     def _wait(self, limit: int = 0) -> None:
-        while len(self._writes) > limit:
-            self._writes.pop(0).result()
+        while len(self._jobs) > limit:
+            self._jobs.pop(0).result()
+
+    @property
+    def agents_written(self) -> set[int]:
+        """Codes of the agents with rows written (read after :meth:`close`)."""
+        return set(np.flatnonzero(self._written).tolist())
+
+    @property
+    def agents_with_goal(self) -> set[int]:
+        """Codes of the agents with a goal in some row (read after :meth:`close`)."""
+        return set(np.flatnonzero(self._with_goal).tolist())
 
     def close(self) -> None:
-        """Write whatever is still queued (an empty part when nothing was, to keep the schema)
-        and wait for every part file."""
-        if not self._files and not self._pending:
-            self._pending.append(self.schema.empty_table())
-        self._write()
+        """Finish whatever is still queued, write the last part (an empty one when nothing was
+        written, to keep the schema) and wait for the thread."""
         try:
             self._wait()
+            if not self._files and not self._pending:
+                self._pending.append(self.schema.empty_table())
+            self._write()
         finally:
             self._pool.shutdown()
 
     def abort(self) -> None:
-        """Stop after a failure: drop queued part files, let a running one finish."""
-        for fut in self._writes:
+        """Stop after a failure: drop queued work, let a running job finish."""
+        for fut in self._jobs:
             fut.cancel()
-        self._writes = []
+        self._jobs = []
         self._pool.shutdown()
 
     def report_table(self) -> pa.Table:
         """The per-window subsampling report."""
         cols = {f.name: [r[f.name] for r in self.report] for f in REPORT_SCHEMA}
         return pa.table(cols, schema=REPORT_SCHEMA)
+
+
+#: Batches of segments that may wait for the background thread (each holds one flush's rows).
+QUEUED = 2
+
+
+@dataclass(frozen=True)
+class _AgentsView:
+    """What the finishing thread needs of the (growing) agent table and resampler: the arrays
+    as of the hand-over (later agents only append, so codes of the batch stay valid)."""
+
+    ids: pa.Array
+    kinds: pa.Array
+    use_source: np.ndarray
+    origin: float
+
+
+def _mark(flags: np.ndarray, codes: np.ndarray) -> np.ndarray:
+    """``flags`` (grown as needed) with ``flags[codes]`` set."""
+    if len(codes) == 0:
+        return flags
+    top = int(codes.max()) + 1
+    if top > len(flags):
+        flags = np.r_[flags, np.zeros(top - len(flags), bool)]
+    flags[codes] = True
+    return flags

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pyarrow as pa
@@ -29,6 +30,9 @@ from hsitool.features.resample import (
     with_obstacle_fields,
 )
 from hsitool.features.segment import SegmentWriter
+
+if TYPE_CHECKING:
+    from hsitool.ingest.reader import TrackPoints
 
 __all__ = ["AgentTable", "FeatureStream"]
 
@@ -46,6 +50,46 @@ class AgentTable:
         self.selected = np.zeros(0, bool)
         self.eligible = np.zeros(0, bool)  # counts as an obstacle (human or robot)
         self._arrays: tuple[int, pa.Array, pa.Array] | None = None
+        self._by_index = np.zeros(0, np.int64)  # log's agent index -> code (-1: not seen yet)
+
+    def _register(self, name: str, kind: str) -> int:
+        code = self.lookup[name] = len(self.ids)
+        self.ids.append(name)
+        self.kinds.append(kind)
+        return code
+
+    def _flags(self, new: list[int]) -> None:
+        n = len(self.ids)
+        self.selected = np.r_[self.selected, np.zeros(n - len(self.selected), bool)]
+        self.eligible = np.r_[self.eligible, np.zeros(n - len(self.eligible), bool)]
+        self.selected[new] = [self.wanted is None or self.ids[c] in self.wanted for c in new]
+        self.eligible[new] = [self.kinds[c] in ("human", "robot") for c in new]
+
+    def codes_of_index(self, index: np.ndarray, ids: pa.Array, kinds: pa.Array) -> np.ndarray:
+        """The code of every row given the log's agent ``index`` per row and the log's registry
+        (``ids`` / ``kinds`` by index), registering new agents in order of first appearance:
+        the same codes as :meth:`codes` on the same rows, without string work per row."""
+        if len(self._by_index) < len(ids):
+            grown = np.full(len(ids), -1, np.int64)
+            grown[: len(self._by_index)] = self._by_index
+            self._by_index = grown
+        out: np.ndarray = self._by_index[index]
+        missing = out < 0
+        if missing.any():
+            rows = np.flatnonzero(missing)
+            fresh, first = np.unique(index[rows], return_index=True)
+            new = []
+            for i in fresh[np.argsort(first)].tolist():
+                name = str(ids[i].as_py())
+                code = self.lookup.get(name)
+                if code is None:
+                    code = self._register(name, str(kinds[i].as_py()))
+                    new.append(code)
+                self._by_index[i] = code
+            if new:
+                self._flags(new)
+            out = self._by_index[index]
+        return out
 
     def codes(self, batch: pa.RecordBatch) -> np.ndarray:
         """The code of every row of ``batch``, registering new agents."""
@@ -56,9 +100,7 @@ class AgentTable:
         for i, name in enumerate(names):
             code = self.lookup.get(name)
             if code is None:
-                code = self.lookup[name] = len(self.ids)
-                self.ids.append(name)
-                self.kinds.append("")
+                code = self._register(name, "")
                 fresh.append(i)
             local[i] = code
         out: np.ndarray = local[enc.indices.to_numpy()]
@@ -69,14 +111,7 @@ class AgentTable:
             kinds = batch.column("kind")
             for i in fresh:
                 self.kinds[int(local[i])] = str(kinds[int(first[i])].as_py())
-            n = len(self.ids)
-            self.selected = np.r_[self.selected, np.zeros(n - len(self.selected), bool)]
-            self.eligible = np.r_[self.eligible, np.zeros(n - len(self.eligible), bool)]
-            new = local[fresh]
-            self.selected[new] = [
-                self.wanted is None or self.ids[c] in self.wanted for c in new.tolist()
-            ]
-            self.eligible[new] = [self.kinds[c] in ("human", "robot") for c in new.tolist()]
+            self._flags(local[fresh].tolist())
         return out
 
     def arrays(self) -> tuple[pa.Array, pa.Array]:
@@ -123,19 +158,40 @@ class FeatureStream:
         """Add one time-ordered batch of :data:`TRACK_SCHEMA` rows."""
         if batch.num_rows == 0:
             return
-        self.rows += batch.num_rows
-        self.t_last = max(self.t_last, float(batch.column("t")[-1].as_py()))
-        code = self.agents.codes(batch)
+        self.push_arrays(
+            {
+                "code": self.agents.codes(batch),
+                "t": batch.column("t").to_numpy(),
+                "x": batch.column("x").to_numpy(),
+                "y": batch.column("y").to_numpy(),
+                "vx": batch.column("vx").to_numpy(zero_copy_only=False),
+                "vy": batch.column("vy").to_numpy(zero_copy_only=False),
+            }
+        )
+
+    def push_points(self, points: TrackPoints) -> None:
+        """Add one time-ordered batch read by :func:`hsitool.ingest.read_track_points`."""
+        if points.num_rows == 0:
+            return
+        pts = points.points
+        self.push_arrays(
+            {
+                "code": self.agents.codes_of_index(pts["agent"], points.ids, points.kinds),
+                "t": points.t,
+                **{name: pts[name] for name in ("x", "y", "vx", "vy")},
+            }
+        )
+
+    def push_arrays(self, cols: dict[str, np.ndarray]) -> None:
+        """Add time-ordered rows as arrays ``code`` (:class:`AgentTable` codes), ``t``, ``x``,
+        ``y``, ``vx``, ``vy``."""
+        code = cols["code"]
+        if len(code) == 0:
+            return
+        self.rows += len(code)
+        self.t_last = max(self.t_last, float(cols["t"][-1]))
         if len(self.seen) < len(self.agents.ids):
             self.seen = np.r_[self.seen, np.zeros(len(self.agents.ids) - len(self.seen), bool)]
-        cols = {
-            "code": code,
-            "t": batch.column("t").to_numpy(),
-            "x": batch.column("x").to_numpy(),
-            "y": batch.column("y").to_numpy(),
-            "vx": batch.column("vx").to_numpy(zero_copy_only=False),
-            "vy": batch.column("vy").to_numpy(zero_copy_only=False),
-        }
         blocks = np.floor(cols["t"] / self.block).astype(np.int64)
         cuts = np.flatnonzero(blocks[1:] != blocks[:-1]) + 1
         for a, b in zip(np.r_[0, cuts], np.r_[cuts, len(code)], strict=True):
@@ -186,7 +242,7 @@ class FeatureStream:
     def _process_block(self) -> None:
         raw = self.raw
         self.raw = []
-        cols = {k: np.concatenate([r[k] for r in raw]) for k in raw[0]}
+        cols = raw[0] if len(raw) == 1 else {k: np.concatenate([r[k] for r in raw]) for k in raw[0]}
         code = cols["code"]
         fresh = np.flatnonzero(~self.seen[code])  # rows of agents seen for the first time
         if len(fresh):

@@ -6,6 +6,7 @@ import functools
 import struct
 import zlib
 from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
 
@@ -33,6 +34,7 @@ from hsitool.ingest.schema import (
 )
 
 __all__ = [
+    "TrackPoints",
     "TruncatedLogError",
     "check_structure",
     "iter_frames",
@@ -40,6 +42,7 @@ __all__ = [
     "read_goals",
     "read_metadata",
     "read_obstacles",
+    "read_track_points",
     "read_tracks",
 ]
 
@@ -385,6 +388,36 @@ def _check_finite(path: str | Path, pts: np.ndarray, t: np.ndarray, ids: pa.Arra
             )
 
 
+@dataclass(frozen=True)
+class TrackPoints:
+    """One batch of agent states as NumPy arrays: ``points`` (:data:`POINT_DTYPE`: agent index,
+    x, y, z, vx, vy, heading) at times ``t`` [s]; ``ids`` / ``kinds`` map an agent index to
+    its id and kind (Arrow string arrays of the log's registry)."""
+
+    t: np.ndarray
+    points: np.ndarray
+    ids: pa.Array
+    kinds: pa.Array
+
+    @property
+    def num_rows(self) -> int:
+        return len(self.t)
+
+    def record_batch(self) -> pa.RecordBatch:
+        """The batch as :data:`TRACK_SCHEMA` rows."""
+        idx = pa.array(self.points["agent"])
+        cols = [
+            pa.array(self.t),
+            self.ids.take(idx),
+            self.kinds.take(idx),
+            *(
+                pa.array(np.ascontiguousarray(self.points[n]))
+                for n in ("x", "y", "z", "vx", "vy", "heading")
+            ),
+        ]
+        return pa.RecordBatch.from_arrays(cols, schema=TRACK_SCHEMA)
+
+
 def read_tracks(
     path: str | Path,
     *,
@@ -398,6 +431,22 @@ def read_tracks(
     Memory is bounded by ``batch_rows`` (a batch holds whole time steps, so it may exceed it by
     one step). ``start`` (inclusive) and ``end`` (exclusive) are in seconds of the log's clock.
     """
+    for points in read_track_points(
+        path, topics=topics, start=start, end=end, batch_rows=batch_rows
+    ):
+        yield points.record_batch()
+
+
+def read_track_points(
+    path: str | Path,
+    *,
+    topics: Sequence[str] | None = None,
+    start: float | None = None,
+    end: float | None = None,
+    batch_rows: int = DEFAULT_BATCH_ROWS,
+) -> Iterator[TrackPoints]:
+    """:func:`read_tracks` without building the Arrow batches: the same rows, checks and
+    batches as :class:`TrackPoints` (agents by index; no string columns per row)."""
     track_topics = list(topics or [TRACKS_TOPIC])
     agent_cls = custom_messages()["AgentInfo"]
     registry: dict[int, tuple[str, str]] = {}
@@ -405,6 +454,7 @@ def read_tracks(
         _load_registry(path, registry)
     ids = pa.array([], pa.string())
     kinds = pa.array([], pa.string())
+    known = np.zeros(0, bool)  # by agent index: registered
     n_known = -1
     raws: list[bytes] = []
     times: list[float] = []
@@ -412,7 +462,7 @@ def read_tracks(
     size = 0
 
     def lookup(max_index: int) -> tuple[pa.Array, pa.Array]:
-        nonlocal ids, kinds, n_known
+        nonlocal ids, kinds, known, n_known
         if len(registry) != n_known:
             if max_index not in registry or len(registry) <= max_index:
                 # a foreign file may register agents after their first step: read all of them
@@ -420,28 +470,20 @@ def read_tracks(
             n = max(registry) + 1 if registry else 0
             ids = pa.array([registry.get(i, ("", ""))[0] for i in range(n)], pa.string())
             kinds = pa.array([registry.get(i, ("", ""))[1] for i in range(n)], pa.string())
+            known = np.zeros(n, bool)
+            known[list(registry)] = True
             n_known = len(registry)
         return ids, kinds
 
-    def flush() -> pa.RecordBatch:
+    def flush() -> TrackPoints:
         pts = np.frombuffer(b"".join(raws), dtype=POINT_DTYPE, count=size)
         agent = pts["agent"]
         ids, kinds = lookup(int(agent.max()))
-        if int(agent.max()) >= len(ids) or not all(int(a) in registry for a in np.unique(agent)):
+        if int(agent.max()) >= len(ids) or not known[agent].all():
             raise InputError(path, "a /tracks message names an agent missing from /agents")
         t = np.repeat(np.array(times), counts)
         _check_finite(path, pts, t, ids)
-        idx = pa.array(agent)
-        cols = [
-            pa.array(t),
-            ids.take(idx),
-            kinds.take(idx),
-            *(
-                pa.array(np.ascontiguousarray(pts[n]))
-                for n in ("x", "y", "z", "vx", "vy", "heading")
-            ),
-        ]
-        return pa.RecordBatch.from_arrays(cols, schema=TRACK_SCHEMA)
+        return TrackPoints(t, pts, ids, kinds)
 
     for stamp, topic, data, offset in _iter_payloads(
         path, [*track_topics, AGENTS_TOPIC], start, end
