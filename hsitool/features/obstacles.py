@@ -52,30 +52,38 @@ def annotate_obstacles(
     n = len(samples)
     if n == 0:
         return
-    code = samples["code"]
+    # the fields as contiguous columns, read once from the records
+    code = np.ascontiguousarray(samples["code"])
     elig = eligible[code]
     if not elig.any():
         return
-    other, odist = nearest_same_step(
-        samples["k"], code, samples["x"], samples["y"], elig, search_range
-    )
+    x, y = np.ascontiguousarray(samples["x"]), np.ascontiguousarray(samples["y"])
+    other, odist = nearest_same_step(samples["k"], code, x, y, elig, search_range)
     has = other >= 0
-    samples["ob"] = np.where(has, samples["code"][np.maximum(other, 0)], -1)
+    samples["ob"] = np.where(has, code[np.maximum(other, 0)], -1)
     samples["ob_dist"] = odist
 
     near = np.flatnonzero(has & (odist < eta0))
     if len(near):
         b = other[near]
-        pa = np.column_stack([samples["x"][near], samples["y"][near]])
-        va = np.column_stack([samples["vx"][near], samples["vy"][near]])
-        pb = np.column_stack([samples["x"][b], samples["y"][b]])
-        vb = np.column_stack([samples["vx"][b], samples["vy"][b]])
+        vx, vy = samples["vx"], samples["vy"]
+        pa = np.column_stack([x[near], y[near]])
+        va = np.column_stack([vx[near], vy[near]])
+        pb = np.column_stack([x[b], y[b]])
+        vb = np.column_stack([vx[b], vy[b]])
         res = _vo(variant, pa, va, pb, vb, eta0, radius, dt)
-        samples["inside"][near] = res.inside
-        samples["d_op"][near] = res.d_op
-        samples["d_bp"][near] = res.d_bp
-        for name in ("apex_x", "apex_y", "left_x", "left_y", "right_x", "right_y"):
-            samples[name][near] = getattr(res, name)
+        for name, value in (
+            ("inside", res.inside),
+            ("d_op", res.d_op),
+            ("d_bp", res.d_bp),
+            ("apex_x", res.apex_x),
+            ("apex_y", res.apex_y),
+            ("left_x", res.left_x),
+            ("left_y", res.left_y),
+            ("right_x", res.right_x),
+            ("right_y", res.right_y),
+        ):
+            samples[name][near] = value
 
     if variant == "sim-code":
         from scipy.spatial import cKDTree

@@ -14,6 +14,9 @@ chunked.
 
 from __future__ import annotations
 
+import sys
+from typing import Any
+
 import numpy as np
 
 from hsitool.features.jit import kernel
@@ -24,6 +27,7 @@ __all__ = [
     "Resampler",
     "blank_sample",
     "concat_rows",
+    "record_columns",
     "take_rows",
     "with_obstacle_fields",
 ]
@@ -100,13 +104,55 @@ def concat_rows(parts: list[np.ndarray]) -> np.ndarray:
     return out
 
 
+def record_columns(arr: np.ndarray, block: int = 8192) -> dict[str, np.ndarray]:
+    """The fields of a structured array as contiguous columns.
+
+    The aligned sample dtypes keep every field in its own 8-byte slot; their rows are
+    transposed block by block (one pass over the records, ~4x faster than copying the fields
+    one by one, which reads every record once per field). Other dtypes: field by field.
+    """
+    dtype = arr.dtype
+    names = dtype.names or ()
+    fields: dict[str, Any] = dict(dtype.fields or {})
+    slots = dtype.itemsize // 8
+    if (
+        sys.byteorder != "little"
+        or dtype.itemsize % 8
+        or any(
+            fields[n][1] % 8 or fields[n][0].itemsize > 8 or fields[n][0].byteorder == ">"
+            for n in names
+        )
+    ):
+        return {n: np.ascontiguousarray(arr[n]) for n in names}
+    n_rows = len(arr)
+    raw = arr.view(np.uint64).reshape(n_rows, slots)
+    out = np.empty((slots, n_rows), np.uint64)
+    for a in range(0, n_rows, block):
+        out[:, a : a + block] = raw[a : a + block].T
+    cols = {}
+    for name in names:
+        ftype, offset = fields[name][0], fields[name][1]
+        slot = out[offset // 8]
+        if ftype.itemsize == 8:
+            cols[name] = slot.view(ftype)
+        else:  # little-endian: the value is the slot's leading bytes
+            cols[name] = np.ascontiguousarray(slot.view(ftype)[:: 8 // ftype.itemsize])
+    return cols
+
+
 def with_obstacle_fields(samples: np.ndarray) -> np.ndarray:
     """``samples`` (BASE_DTYPE) as SAMPLE_DTYPE rows with the obstacle fields blank."""
     out = np.empty(len(samples), SAMPLE_DTYPE)
-    blank = blank_sample(SAMPLE_DTYPE)
-    have = set(samples.dtype.names or ())
-    for name in SAMPLE_DTYPE.names or ():
-        out[name] = samples[name] if name in have else blank[name]
+    out[...] = blank_sample(SAMPLE_DTYPE)
+    if samples.dtype == BASE_DTYPE:
+        # BASE_DTYPE is SAMPLE_DTYPE's leading fields at the same offsets: copy the bytes
+        # (one pass; field by field is ~10x slower)
+        raw_out = out.view(np.uint8).reshape(len(out), SAMPLE_DTYPE.itemsize)
+        raw_in = samples.view(np.uint8).reshape(len(samples), BASE_DTYPE.itemsize)
+        raw_out[:, : BASE_DTYPE.itemsize] = raw_in
+    else:
+        for name in samples.dtype.names or ():
+            out[name] = samples[name]
     return out
 
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 import itertools
 from collections.abc import Mapping
 from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -15,7 +14,7 @@ import pyarrow as pa
 from hsitool.features.goals import GoalSet, OnlineState, hindsight_goals_segments, online_goals
 from hsitool.features.kinematics import goal_terms, median_filter
 from hsitool.features.params import FeatureParams
-from hsitool.features.resample import Resampler
+from hsitool.features.resample import Resampler, record_columns, take_rows
 from hsitool.features.store import (
     BASE_SCHEMA,
     FEATURES_SUBDIR,
@@ -51,15 +50,12 @@ PARQUET_OPTIONS: dict[str, Any] = {
 class SegmentWriter:
     """Turns closed segments (SAMPLE_DTYPE rows) into features rows and Parquet part files.
 
-    Segments are finished many at once (vectorised) on one background thread (the caller goes
-    on resampling meanwhile; at most :data:`QUEUED` batches wait for it, which bounds memory);
-    finished rows collect and go to ``part-<n>.parquet`` once ``file_rows`` are waiting (and at
-    :meth:`close`). Everything the thread changes (counters, report, online goal state) is read
-    only after :meth:`close`. ``background = False`` (a subclass attribute) finishes in the
-    caller's thread instead, as each :meth:`add` returns.
+    Segments are finished many at once (vectorised, goals compiled); finished rows collect in
+    memory and go to ``part-<n>.parquet`` once ``file_rows`` are waiting (and at :meth:`close`),
+    encoded and compressed on a background thread (pyarrow holds no GIL there) while the
+    caller goes on. Finishing on a thread too was measured no faster (1 M-row bench: 0.43-0.59
+    s against 0.46-0.57 s; the NumPy steps are short and contend for the GIL).
     """
-
-    background = True
 
     def __init__(
         self,
@@ -94,10 +90,8 @@ class SegmentWriter:
         self._pending: list[pa.Table] = []
         self._pending_rows = 0
         self._files = 0
-        # segments are finished and part files written by one background thread (NumPy and
-        # pyarrow release the GIL), overlapping with the caller's resampling
-        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="features-finish")
-        self._jobs: list[Future[None]] = []
+        self._writer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="features-parquet")
+        self._writes: list[Future[None]] = []
 
     def _goals(self, arr: Mapping[str, np.ndarray], starts: np.ndarray) -> np.ndarray:
         if self.params.goal_mode == "hindsight":
@@ -117,10 +111,9 @@ class SegmentWriter:
             )
         return out
 
-    def table(self, arr: Mapping[str, np.ndarray], view: _AgentsView) -> pa.Table:
+    def table(self, arr: Mapping[str, np.ndarray]) -> pa.Table:
         """Features of closed segments: ``arr`` (the sample fields as columns) sorted by
-        (code, seg, k), whole segments; ``view``: the agents as they were when they were
-        handed over."""
+        (code, seg, k), whole segments."""
         p = self.params
         n = len(arr["code"])
         code = arr["code"]
@@ -143,13 +136,13 @@ class SegmentWriter:
         theta, d_g = goal_terms(x, y, gx, gy, p.theta_wrap)
         raw_speed = np.hypot(arr["vx"], arr["vy"])
         v = raw_speed
-        positions = ~view.use_source[code]
+        positions = ~self.resampler.use_source[code]
         if (p.median_window or 1) > 1 and positions.any():
             v = np.where(positions, median_filter(raw_speed, p.median_window or 1, starts), v)
         take_code = pa.array(code.astype(np.int64))
-        ids, kinds = view.ids, view.kinds
+        ids, kinds = self.agents.arrays()
         cols: dict[str, Any] = {
-            "t": view.origin + arr["k"].astype(np.float64) * self.dt,
+            "t": (self.resampler.origin or 0.0) + arr["k"].astype(np.float64) * self.dt,
             "agent_id": ids.take(take_code),
             "kind": kinds.take(take_code),
             "segment": arr["seg"].astype(np.int32),
@@ -210,22 +203,9 @@ class SegmentWriter:
         # (code, k) order is (code, seg, k) order: segments are consecutive in time per agent;
         # the fields become contiguous columns on the way (faster to compute with)
         key = arr["code"].astype(np.int64) << 40 | arr["k"]
-        names = arr.dtype.names or ()
-        if np.all(key[1:] > key[:-1]):
-            cols = {name: np.ascontiguousarray(arr[name]) for name in names}
-        else:
-            order = np.argsort(key, kind="stable")
-            cols = {name: arr[name][order] for name in names}
-        ids, kinds = self.agents.arrays()
-        view = _AgentsView(ids, kinds, self.resampler.use_source, self.resampler.origin or 0.0)
-        if not self.background:
-            self._finish(cols, view)
-            return
-        self._wait(limit=QUEUED - 1)
-        self._jobs.append(self._pool.submit(self._finish, cols, view))
-
-    def _finish(self, cols: dict[str, np.ndarray], view: _AgentsView) -> None:
-        table = self.table(cols, view)
+        if not np.all(key[1:] > key[:-1]):
+            arr = take_rows(arr, np.argsort(key, kind="stable"))
+        table = self.table(record_columns(arr))
         self.rows += table.num_rows
         self.kept += int(np.count_nonzero(table.column("kept").to_numpy(zero_copy_only=False)))
         self._pending.append(table)
@@ -242,59 +222,43 @@ class SegmentWriter:
         self._pending, self._pending_rows = [], 0
         path = self.folder / f"part-{self._files:05d}.parquet"
         self._files += 1
-        pq.write_table(table, path, **PARQUET_OPTIONS)
-
-    def _wait(self, limit: int = 0) -> None:
-        while len(self._jobs) > limit:
-            self._jobs.pop(0).result()
+        while len(self._writes) > 1:  # at most two part files in memory at once
+            self._writes.pop(0).result()
+        self._writes.append(self._writer.submit(pq.write_table, table, path, **PARQUET_OPTIONS))
 
     @property
     def agents_written(self) -> set[int]:
-        """Codes of the agents with rows written (read after :meth:`close`)."""
+        """Codes of the agents with rows written."""
         return set(np.flatnonzero(self._written).tolist())
 
     @property
     def agents_with_goal(self) -> set[int]:
-        """Codes of the agents with a goal in some row (read after :meth:`close`)."""
+        """Codes of the agents with a goal in some row."""
         return set(np.flatnonzero(self._with_goal).tolist())
 
     def close(self) -> None:
-        """Finish whatever is still queued, write the last part (an empty one when nothing was
-        written, to keep the schema) and wait for the thread."""
+        """Write the last part (an empty one when nothing was written, to keep the schema) and
+        wait for every part file."""
         try:
-            self._wait()
             if not self._files and not self._pending:
                 self._pending.append(self.schema.empty_table())
             self._write()
+            while self._writes:
+                self._writes.pop(0).result()
         finally:
-            self._pool.shutdown()
+            self._writer.shutdown()
 
     def abort(self) -> None:
-        """Stop after a failure: drop queued work, let a running job finish."""
-        for fut in self._jobs:
+        """Stop after a failure: drop queued part files, let a running one finish."""
+        for fut in self._writes:
             fut.cancel()
-        self._jobs = []
-        self._pool.shutdown()
+        self._writes = []
+        self._writer.shutdown()
 
     def report_table(self) -> pa.Table:
         """The per-window subsampling report."""
         cols = {f.name: [r[f.name] for r in self.report] for f in REPORT_SCHEMA}
         return pa.table(cols, schema=REPORT_SCHEMA)
-
-
-#: Batches of segments that may wait for the background thread (each holds one flush's rows).
-QUEUED = 2
-
-
-@dataclass(frozen=True)
-class _AgentsView:
-    """What the finishing thread needs of the (growing) agent table and resampler: the arrays
-    as of the hand-over (later agents only append, so codes of the batch stay valid)."""
-
-    ids: pa.Array
-    kinds: pa.Array
-    use_source: np.ndarray
-    origin: float
 
 
 def _mark(flags: np.ndarray, codes: np.ndarray) -> np.ndarray:

@@ -28,10 +28,7 @@ __all__ = ["OnlineFeatures", "resolve_params", "sampling_step"]
 
 
 class _MemoryWriter(SegmentWriter):
-    """A :class:`SegmentWriter` whose finished rows are collected in memory (no part files),
-    finished as each ``add`` returns (the caller takes them right after)."""
-
-    background = False
+    """A :class:`SegmentWriter` whose finished rows are collected in memory (no part files)."""
 
     def _write(self) -> None:
         self.ready.extend(self._pending)

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hsitool.errors import InputError
 from hsitool.features import compute_features, load_features
@@ -192,3 +194,20 @@ def test_mined_goals_do_not_depend_on_chunk_size(log_factory, tmp_path: Path) ->
     assert a.goals == b.goals >= 2
     ta, tb = load_features(tmp_path / "a"), load_features(tmp_path / "b")
     assert ta.to_pandas().equals(tb.to_pandas())
+
+
+@settings(max_examples=50, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(1, 400), n_cuts=st.integers(0, 6))
+def test_segments_kernel_equals_the_rule_per_segment(seed: int, n: int, n_cuts: int) -> None:
+    rng = np.random.default_rng(seed)
+    # a random walk over the goals' area, often passing through (and re-entering) goals
+    x = np.cumsum(rng.normal(0, 0.8, n)) + rng.uniform(0, 10)
+    y = np.cumsum(rng.normal(0, 0.8, n)) + rng.uniform(0, 10)
+    cuts = np.unique(rng.integers(1, max(n, 2), n_cuts)) if n > 1 else np.zeros(0, int)
+    starts = np.r_[0, cuts[cuts < n]].astype(np.int64)
+    joint = hindsight_goals_segments(x, y, starts, GOALS)
+    parts = [
+        hindsight_goals(xs, ys, GOALS)
+        for xs, ys in zip(np.split(x, starts[1:]), np.split(y, starts[1:]), strict=True)
+    ]
+    np.testing.assert_array_equal(joint, np.concatenate(parts))

@@ -116,3 +116,41 @@ def test_rates_give_the_same_interpolant(dt: float) -> None:
     out = _run(tr, [], dt=dt)
     tk = tr["t"][0] + out["k"] * dt
     np.testing.assert_allclose(out["y"], np.interp(tk, tr["t"], tr["y"]), atol=1e-9)
+
+
+def test_obstacle_fields_are_added_blank_to_base_samples() -> None:
+    from hsitool.features.resample import SAMPLE_DTYPE, blank_sample, with_obstacle_fields
+
+    # the byte copy needs BASE_DTYPE to be SAMPLE_DTYPE's leading fields at the same offsets
+    for name in BASE_DTYPE.names or ():
+        assert BASE_DTYPE.fields[name] == SAMPLE_DTYPE.fields[name]  # type: ignore[index]
+    base = np.zeros(4, BASE_DTYPE)
+    base["code"], base["k"], base["x"], base["vy"] = [3, 1, 2, 0], [7, 8, 9, 10], 0.25, np.nan
+    out = with_obstacle_fields(base)
+    assert out.dtype == SAMPLE_DTYPE
+    for name in BASE_DTYPE.names or ():
+        np.testing.assert_array_equal(out[name], base[name])
+    blank = blank_sample(SAMPLE_DTYPE)
+    for name in set(SAMPLE_DTYPE.names or ()) - set(BASE_DTYPE.names or ()):
+        np.testing.assert_array_equal(out[name], np.full(4, blank[name]))
+
+
+def test_record_columns_equal_the_fields() -> None:
+    from hsitool.features.resample import SAMPLE_DTYPE, record_columns
+
+    rng = np.random.default_rng(3)
+    for dtype in (SAMPLE_DTYPE, BASE_DTYPE, np.dtype([("a", "<i4"), ("b", "<f4")])):
+        arr = np.zeros(20_001, dtype)  # not a multiple of the block
+        for name in dtype.names or ():
+            kind = dtype[name].kind
+            if kind == "f":
+                arr[name] = rng.normal(size=len(arr))
+            elif kind == "b":
+                arr[name] = rng.uniform(size=len(arr)) < 0.5
+            else:
+                arr[name] = rng.integers(-(2**30), 2**30, len(arr))
+        cols = record_columns(arr, block=4096)
+        assert list(cols) == list(dtype.names or ())
+        for name, col in cols.items():
+            assert col.dtype == dtype[name] and col.flags.c_contiguous
+            np.testing.assert_array_equal(col, arr[name])
