@@ -12,27 +12,59 @@ from __future__ import annotations
 
 import numpy as np
 
+from hsitool.features.jit import kernel
 from hsitool.features.neighbours import nearest_same_step
-from hsitool.features.vo import VOResult, vo_cone, vo_triangle
+from hsitool.features.vo import vo_triangle
 
 __all__ = ["annotate_obstacles"]
 
 _SEP = 1000.0  # metres between time-step layers; > the largest allowed obstacle_range (100 m)
 
 
-def _vo(
-    variant: str,
-    pa: np.ndarray,
-    va: np.ndarray,
-    pb: np.ndarray,
-    vb: np.ndarray,
+#: The VO fields of the samples, as named in :class:`VOResult`.
+VO_FIELDS = ("inside", "d_op", "d_bp", "apex_x", "apex_y", "left_x", "left_y", "right_x", "right_y")
+
+
+@kernel
+def _fill_kernel(
+    samples: np.ndarray,
+    code: np.ndarray,
+    other: np.ndarray,
+    dist: np.ndarray,
     eta0: float,
     radius: float,
-    dt: float,
-) -> VOResult:
-    if variant == "paper":
-        return vo_cone(pa, va, pb, vb, radius)
-    return vo_triangle(pa, va, pb, vb, eta0, dt)
+    cone: bool,
+) -> None:
+    """``ob`` and ``ob_dist`` of every sample; with ``cone``, the VO fields of the samples whose
+    obstacle is within ``eta0`` by :func:`hsitool.features.vo.vo_cone`'s formulas (the paper's
+    cone; tests/features/test_vo.py checks the two agree)."""
+    for i in range(len(samples)):
+        rec = samples[i]
+        j = other[i]
+        if j < 0:
+            rec.ob = -1
+            rec.ob_dist = np.nan
+            continue
+        rec.ob = code[j]
+        rec.ob_dist = dist[i]
+        if not cone or not dist[i] < eta0:
+            continue
+        ob = samples[j]
+        dx, dy = ob.x - rec.x, ob.y - rec.y
+        norm = np.hypot(dx, dy)
+        ux, uy = (dx / norm, dy / norm) if norm > 0 else (1.0, 0.0)
+        alpha = np.arcsin(min(max(radius / (norm if norm > 0 else radius), 0.0), 1.0))
+        wx, wy = rec.vx - ob.vx, rec.vy - ob.vy
+        speed = np.hypot(wx, wy)
+        phi = abs(np.arctan2(ux * wy - uy * wx, ux * wx + uy * wy))
+        inside = speed > 0 and phi <= alpha
+        rec.inside = inside
+        rec.d_op = speed if inside else 0.0
+        rec.d_bp = speed * np.sin(max(alpha - phi, 0.0)) if inside else 0.0
+        rec.apex_x, rec.apex_y = rec.x + ob.vx, rec.y + ob.vy
+        ca, sa = np.cos(alpha), np.sin(alpha)
+        rec.left_x, rec.left_y = ux * ca - uy * sa, ux * sa + uy * ca
+        rec.right_x, rec.right_y = ux * ca + uy * sa, -ux * sa + uy * ca
 
 
 def annotate_obstacles(
@@ -59,31 +91,21 @@ def annotate_obstacles(
         return
     x, y = np.ascontiguousarray(samples["x"]), np.ascontiguousarray(samples["y"])
     other, odist = nearest_same_step(samples["k"], code, x, y, elig, search_range)
-    has = other >= 0
-    samples["ob"] = np.where(has, code[np.maximum(other, 0)], -1)
-    samples["ob_dist"] = odist
-
-    near = np.flatnonzero(has & (odist < eta0))
-    if len(near):
-        b = other[near]
-        vx, vy = samples["vx"], samples["vy"]
-        pa = np.column_stack([x[near], y[near]])
-        va = np.column_stack([vx[near], vy[near]])
-        pb = np.column_stack([x[b], y[b]])
-        vb = np.column_stack([vx[b], vy[b]])
-        res = _vo(variant, pa, va, pb, vb, eta0, radius, dt)
-        for name, value in (
-            ("inside", res.inside),
-            ("d_op", res.d_op),
-            ("d_bp", res.d_bp),
-            ("apex_x", res.apex_x),
-            ("apex_y", res.apex_y),
-            ("left_x", res.left_x),
-            ("left_y", res.left_y),
-            ("right_x", res.right_x),
-            ("right_y", res.right_y),
-        ):
-            samples[name][near] = value
+    # the closest obstacle, and the paper's VO cone of every sample within eta0 of it, straight
+    # into the records (one compiled pass; the array version took ~3x as long)
+    _fill_kernel(samples, code, other, odist, eta0, radius, variant == "paper")
+    if variant != "paper":
+        near = np.flatnonzero((other >= 0) & (odist < eta0))
+        if len(near):
+            b = other[near]
+            vx, vy = samples["vx"], samples["vy"]
+            pa = np.column_stack([x[near], y[near]])
+            va = np.column_stack([vx[near], vy[near]])
+            pb = np.column_stack([x[b], y[b]])
+            vb = np.column_stack([vx[b], vy[b]])
+            res = vo_triangle(pa, va, pb, vb, eta0, dt)
+            for name in VO_FIELDS:
+                samples[name][near] = getattr(res, name)
 
     if variant == "sim-code":
         from scipy.spatial import cKDTree

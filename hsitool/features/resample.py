@@ -143,16 +143,18 @@ def record_columns(arr: np.ndarray, block: int = 8192) -> dict[str, np.ndarray]:
 def with_obstacle_fields(samples: np.ndarray) -> np.ndarray:
     """``samples`` (BASE_DTYPE) as SAMPLE_DTYPE rows with the obstacle fields blank."""
     out = np.empty(len(samples), SAMPLE_DTYPE)
-    out[...] = blank_sample(SAMPLE_DTYPE)
-    if samples.dtype == BASE_DTYPE:
-        # BASE_DTYPE is SAMPLE_DTYPE's leading fields at the same offsets: copy the bytes
-        # (one pass; field by field is ~10x slower)
-        raw_out = out.view(np.uint8).reshape(len(out), SAMPLE_DTYPE.itemsize)
-        raw_in = samples.view(np.uint8).reshape(len(samples), BASE_DTYPE.itemsize)
-        raw_out[:, : BASE_DTYPE.itemsize] = raw_in
-    else:
+    blank = blank_sample(SAMPLE_DTYPE)
+    if samples.dtype != BASE_DTYPE:
+        out[...] = blank
         for name in samples.dtype.names or ():
             out[name] = samples[name]
+        return out
+    # BASE_DTYPE is SAMPLE_DTYPE's leading fields at the same offsets: copy the bytes, and the
+    # blank record's bytes after them (one pass each; field by field is ~10x slower)
+    size = BASE_DTYPE.itemsize
+    raw_out = out.view(np.uint8).reshape(len(out), SAMPLE_DTYPE.itemsize)
+    raw_out[:, :size] = samples.view(np.uint8).reshape(len(samples), size)
+    raw_out[:, size:] = np.frombuffer(blank.tobytes(), np.uint8)[size:]
     return out
 
 

@@ -132,3 +132,34 @@ def test_closest_obstacle_per_time_step_and_range() -> None:
     # beyond eta0: no VO at all (geometry NaN, terms 0 -> risk exp(v))
     assert np.isnan(s["apex_x"][3]) and s["d_op"][3] == 0 and s["d_bp"][3] == 0
     assert not np.isnan(s["apex_x"][2])  # the object has B within eta0: its VO is drawn
+
+
+def test_compiled_cone_equals_vo_cone_on_a_crowd() -> None:
+    from hsitool.features.obstacles import VO_FIELDS, annotate_obstacles
+    from hsitool.features.vo import vo_cone
+
+    rng = np.random.default_rng(11)
+    rows = [
+        (a, k, *rng.uniform(-4, 4, 2), *rng.normal(0, 1, 2))
+        for k in range(6)
+        for a in range(40)
+        if rng.uniform() < 0.9
+    ]
+    s = _samples(rows)
+    s["vx"][::7] = 0.0  # some without relative motion
+    s["vy"][::7] = 0.0
+    eligible = np.arange(40) % 5 != 0
+    annotate_obstacles(
+        s, eligible, variant="paper", eta0=1.5, radius=0.5, search_range=10.0, dt=0.1
+    )
+    near = np.flatnonzero((s["ob"] >= 0) & (s["ob_dist"] < 1.5))
+    assert 50 < len(near) < len(s)
+    # the obstacle's row: same step, its code
+    row_of = {(int(c), int(k)): i for i, (c, k) in enumerate(zip(s["code"], s["k"], strict=True))}
+    b = np.array([row_of[(int(s["ob"][i]), int(s["k"][i]))] for i in near])
+    xy, v = np.c_[s["x"], s["y"]], np.c_[s["vx"], s["vy"]]
+    ref = vo_cone(xy[near], v[near], xy[b], v[b], 0.5)
+    for name in VO_FIELDS:
+        np.testing.assert_allclose(s[name][near], getattr(ref, name), rtol=0, atol=1e-12)
+    far = np.setdiff1d(np.arange(len(s)), near)
+    assert not s["inside"][far].any() and np.isnan(s["apex_x"][far]).all()
