@@ -78,6 +78,16 @@ class SegmentWriter:
         self.resampler = resampler
         self.file_rows = file_rows
         self.schema = feature_schema(params.scenario)
+        #: the string columns as dictionaries while writing (see :func:`coded`); the files
+        #: hold plain strings of ``schema`` (no Arrow schema stored: readers get strings)
+        self.write_schema = pa.schema(
+            [
+                pa.field(f.name, pa.dictionary(pa.int32(), f.type), f.nullable)
+                if f.type == pa.string()
+                else f
+                for f in self.schema
+            ]
+        )
         self.online: dict[int, OnlineState] = {}
         self.report: list[dict[str, Any]] = []
         self.rows = 0
@@ -129,22 +139,22 @@ class SegmentWriter:
         if len(self.goals):
             gx = np.where(has_goal, self.goals.x[gi], np.nan)
             gy = np.where(has_goal, self.goals.y[gi], np.nan)
-            goal_col = self._goal_ids.take(pa.array(gi, pa.int64(), mask=~has_goal))
+            goal_col = coded(gi, self._goal_ids, has_goal)
         else:
             gx = gy = np.full(n, np.nan)
-            goal_col = pa.nulls(n, pa.string())
+            goal_col = coded(gi, self._goal_ids, has_goal)
         theta, d_g = goal_terms(x, y, gx, gy, p.theta_wrap)
         raw_speed = np.hypot(arr["vx"], arr["vy"])
         v = raw_speed
         positions = ~self.resampler.use_source[code]
         if (p.median_window or 1) > 1 and positions.any():
             v = np.where(positions, median_filter(raw_speed, p.median_window or 1, starts), v)
-        take_code = pa.array(code.astype(np.int64))
-        ids, kinds = self.agents.arrays()
+        ids, _ = self.agents.arrays()
+        kind_of, kinds = self.agents.kind_codes()
         cols: dict[str, Any] = {
             "t": (self.resampler.origin or 0.0) + arr["k"].astype(np.float64) * self.dt,
-            "agent_id": ids.take(take_code),
-            "kind": kinds.take(take_code),
+            "agent_id": coded(code, ids),
+            "kind": coded(kind_of[code], kinds),
             "segment": arr["seg"].astype(np.int32),
             "goal_id": goal_col,
             "goal_x": gx,
@@ -160,12 +170,12 @@ class SegmentWriter:
         if p.scenario == "moving-obstacles":
             ob = arr["ob"]
             has_ob = ob >= 0
-            take = pa.array(np.maximum(ob, 0).astype(np.int64), mask=~has_ob)
+            ob_code = np.maximum(ob, 0)
             interacting = has_ob & (arr["ob_dist"] < p.eta0)
             cols.update(
                 {
-                    "obstacle_id": ids.take(take),
-                    "obstacle_kind": kinds.take(take),
+                    "obstacle_id": coded(ob_code, ids, has_ob),
+                    "obstacle_kind": coded(kind_of[ob_code], kinds, has_ob),
                     "obstacle_dist": arr["ob_dist"],
                     "inside_vo": arr["inside"],
                     "d_op": arr["d_op"],
@@ -193,7 +203,7 @@ class SegmentWriter:
         cols["kept"] = kept
         self.segments += len(starts)
         self._written = _mark(self._written, code)
-        return pa.table({f.name: cols[f.name] for f in self.schema}, schema=self.schema)
+        return pa.table({f.name: cols[f.name] for f in self.schema}, schema=self.write_schema)
 
     def add(self, arr: np.ndarray) -> None:
         """Finish closed segments (SAMPLE_DTYPE rows, whole segments, any order) and queue
@@ -224,7 +234,9 @@ class SegmentWriter:
         self._files += 1
         while len(self._writes) > 1:  # at most two part files in memory at once
             self._writes.pop(0).result()
-        self._writes.append(self._writer.submit(pq.write_table, table, path, **PARQUET_OPTIONS))
+        self._writes.append(
+            self._writer.submit(pq.write_table, table, path, store_schema=False, **PARQUET_OPTIONS)
+        )
 
     @property
     def agents_written(self) -> set[int]:
@@ -241,7 +253,7 @@ class SegmentWriter:
         wait for every part file."""
         try:
             if not self._files and not self._pending:
-                self._pending.append(self.schema.empty_table())
+                self._pending.append(self.write_schema.empty_table())
             self._write()
             while self._writes:
                 self._writes.pop(0).result()
@@ -270,3 +282,21 @@ def _mark(flags: np.ndarray, codes: np.ndarray) -> np.ndarray:
         flags = np.r_[flags, np.zeros(top - len(flags), bool)]
     flags[codes] = True
     return flags
+
+
+def coded(codes: np.ndarray, values: pa.Array, valid: np.ndarray | None = None) -> pa.Array:
+    """``values[codes]`` (nulls where not ``valid``) as a dictionary array over the values used.
+
+    Parquet stores the string columns dictionary-encoded anyway; handing it the dictionary
+    saves copying every row's string and hashing it again (the files read back as plain
+    strings). The values must be distinct.
+    """
+    codes = codes.astype(np.int64, copy=False)
+    used = np.zeros(len(values), bool)
+    used[codes if valid is None else codes[valid]] = True
+    local = (np.cumsum(used) - 1).astype(np.int32)
+    indices = pa.array(
+        local[codes] if len(values) else np.zeros(len(codes), np.int32),
+        mask=None if valid is None else ~valid,
+    )
+    return pa.DictionaryArray.from_arrays(indices, values.filter(pa.array(used)))

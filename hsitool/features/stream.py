@@ -51,6 +51,7 @@ class AgentTable:
         self.eligible = np.zeros(0, bool)  # counts as an obstacle (human or robot)
         self._arrays: tuple[int, pa.Array, pa.Array] | None = None
         self._by_index = np.zeros(0, np.int64)  # log's agent index -> code (-1: not seen yet)
+        self._kind_codes: tuple[np.ndarray, pa.Array] | None = None
 
     def _register(self, name: str, kind: str) -> int:
         code = self.lookup[name] = len(self.ids)
@@ -123,6 +124,13 @@ class AgentTable:
                 pa.array(self.kinds, pa.string()),
             )
         return self._arrays[1], self._arrays[2]
+
+    def kind_codes(self) -> tuple[np.ndarray, pa.Array]:
+        """Each agent's kind as an index into the distinct kinds (cached like :meth:`arrays`)."""
+        if self._kind_codes is None or len(self._kind_codes[0]) != len(self.kinds):
+            enc = pc.dictionary_encode(pa.array(self.kinds, pa.string()))
+            self._kind_codes = (enc.indices.to_numpy().astype(np.int64), enc.dictionary)
+        return self._kind_codes
 
 
 class FeatureStream:

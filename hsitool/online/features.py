@@ -31,7 +31,7 @@ class _MemoryWriter(SegmentWriter):
     """A :class:`SegmentWriter` whose finished rows are collected in memory (no part files)."""
 
     def _write(self) -> None:
-        self.ready.extend(self._pending)
+        self.ready.extend(t.cast(self.schema) for t in self._pending)
         self._pending, self._pending_rows = [], 0
 
     ready: list[pa.Table]
