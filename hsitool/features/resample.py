@@ -189,24 +189,9 @@ def _count_samples(
 
 @kernel
 def _resample_kernel(
-    code: np.ndarray,
-    t: np.ndarray,
-    x: np.ndarray,
-    y: np.ndarray,
-    vx: np.ndarray,
-    vy: np.ndarray,
-    dt: float,
-    gap: float,
-    max_segment: int,
-    has_carry: np.ndarray,
-    last_t: np.ndarray,
-    last: np.ndarray,
-    carry_start: np.ndarray,
-    carry_gapseg: np.ndarray,
-    s_gapseg: np.ndarray,
-    s_pos: np.ndarray,
-    s_seg: np.ndarray,
-    use_source: np.ndarray,
+    rows: tuple[np.ndarray, ...],
+    grid: tuple[float, float, int],
+    state: tuple[np.ndarray, ...],
     out: np.ndarray,
 ) -> int:
     """Rows (time-ordered, ``t`` relative to the origin) taken in order, each against its agent's
@@ -214,7 +199,13 @@ def _resample_kernel(
     :func:`_count_samples` gave) sorted by (code, k) and returns the number of isolated
     observations. Updates the per-agent state arrays in place. Rows are read sequentially and
     the samples put in agent order by a counting sort at the end (visiting the rows agent by
-    agent instead is ~3x slower: strided reads)."""
+    agent instead is ~3x slower: strided reads).
+
+    ``rows``: code, t, x, y, vx, vy; ``grid``: dt, the gap bound, max_segment; ``state``: the
+    :class:`Resampler`'s per-agent arrays in :meth:`Resampler.state` order."""
+    code, t, x, y, vx, vy = rows
+    dt, gap, max_segment = grid
+    has_carry, last_t, last, carry_start, carry_gapseg, s_gapseg, s_pos, s_seg, use_source = state
     total = len(out)
     o_code = np.empty(total, np.int32)
     o_k = np.empty(total, np.int64)
@@ -334,6 +325,20 @@ class Resampler:
         self.s_seg = np.r_[self.s_seg, np.full(extra, -1, np.int64)]
         self.use_source = np.r_[self.use_source, np.zeros(extra, bool)]
 
+    def state(self) -> tuple[np.ndarray, ...]:
+        """The per-agent arrays the compiled pass updates, in its order."""
+        return (
+            self.has_carry,
+            self.last_t,
+            self.last,
+            self.carry_start,
+            self.carry_gapseg,
+            self.s_gapseg,
+            self.s_pos,
+            self.s_seg,
+            self.use_source,
+        )
+
     def set_source_mode(self, codes: np.ndarray, use_source: np.ndarray) -> None:
         """Fix, for agents seen for the first time, whether their velocity comes from the source."""
         self._grow(int(codes.max()) + 1 if len(codes) else 0)
@@ -365,27 +370,9 @@ class Resampler:
         out = np.empty(total, self.dtype)
         if self.dtype != BASE_DTYPE:  # the fields push does not set start blank
             out[...] = self._blank
-        self.isolated += _resample_kernel(
-            code,
-            t,
-            np.ascontiguousarray(x, f8),
-            np.ascontiguousarray(y, f8),
-            np.ascontiguousarray(vx, f8),
-            np.ascontiguousarray(vy, f8),
-            self.dt,
-            gap,
-            self.max_segment,
-            self.has_carry,
-            self.last_t,
-            self.last,
-            self.carry_start,
-            self.carry_gapseg,
-            self.s_gapseg,
-            self.s_pos,
-            self.s_seg,
-            self.use_source,
-            out,
-        )
+        rows = (code, t, *(np.ascontiguousarray(c, f8) for c in (x, y, vx, vy)))
+        grid = (self.dt, gap, self.max_segment)
+        self.isolated += _resample_kernel(rows, grid, self.state(), out)
         return out
 
     def open_segment(self, codes: np.ndarray, t_read: float) -> np.ndarray:
