@@ -20,11 +20,19 @@ def set_quiet(quiet: bool) -> None:
 
 def configure_logging(verbose: int = 0, quiet: bool = False) -> None:
     """Route hsitool's ``logging`` to stderr through rich."""
+    from rich.console import Console
     from rich.logging import RichHandler
 
     set_quiet(quiet)
     level = logging.WARNING if quiet else (logging.DEBUG if verbose > 0 else logging.INFO)
-    handler = RichHandler(show_time=False, show_path=False, markup=False, rich_tracebacks=False)
+    # rich's default console is stdout: results would mix with the log in a pipe
+    handler = RichHandler(
+        console=Console(stderr=True),
+        show_time=False,
+        show_path=False,
+        markup=False,
+        rich_tracebacks=False,
+    )
     root = logging.getLogger("hsitool")
     root.handlers[:] = [handler]
     root.setLevel(level)
