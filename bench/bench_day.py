@@ -248,7 +248,7 @@ def run_pipeline(src: Path, out: Path, extra: list[str]) -> dict[str, object]:
         "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS", "2"),
     }
     start = time.perf_counter()
-    # hsitool's log lines (rich) go to stdout: read both streams
+    # the log lines (stderr) and the result line (stdout), in one stream
     proc = subprocess.Popen(
         cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
     )
