@@ -60,7 +60,6 @@ class WatchParams:
         metadata=opt(
             "Wait for more chunks until the log's data end (or Ctrl-C).",
             flag="--follow/--no-follow",
-            short="-f",
         ),
     )
     poll_s: float = field(default=0.2, metadata=opt("", cli=False))
