@@ -31,7 +31,19 @@ LAVAPIPE_ICD = Path("/usr/share/vulkan/icd.d/lvp_icd.x86_64.json")
 
 
 def rerun_executable() -> str:
-    """The ``rerun`` CLI of this environment (next to the interpreter, else on PATH)."""
+    """The ``rerun`` viewer of this environment: rerun-sdk's own binary (``rerun_cli/rerun``),
+    else the ``rerun`` script next to the interpreter, else on PATH.
+
+    The binary first: the script is a Python launcher that runs it as a child, so stopping the
+    script's process (``terminate()``) left the viewer running as an orphan.
+    """
+    import importlib.util
+
+    spec = importlib.util.find_spec("rerun_cli")
+    if spec is not None and spec.origin and sys.platform.startswith("linux"):
+        binary = Path(spec.origin).with_name("rerun")
+        if binary.is_file() and os.access(binary, os.X_OK):
+            return str(binary)
     beside = Path(sys.executable).with_name("rerun")
     if beside.is_file():
         return str(beside)
