@@ -24,12 +24,14 @@ from hsitool.ingest.schema import (
     GOAL_SCHEMA,
     GOALS_TOPIC,
     MAX_TIME_S,
+    METADATA_CRC_KEY,
     METADATA_NAME,
     OBSTACLES_TOPIC,
     POINT_DTYPE,
     TRACK_SCHEMA,
     TRACKS_TOPIC,
     custom_messages,
+    metadata_crc,
     seconds_to_ns,
 )
 
@@ -188,12 +190,22 @@ def read_obstacles(path: str | Path) -> list[dict[str, Any]]:
 
 
 def read_metadata(path: str | Path) -> dict[str, str]:
-    """The ``hsitool`` metadata record (source, conversions, row counts)."""
+    """The ``hsitool`` metadata record (source, conversions, row counts), its CRC checked when
+    it has one (logs written by hsitool do; the key is not returned)."""
     fh, reader = _open_reader(path)
     try:
         for rec in reader.iter_metadata():
             if rec.name == METADATA_NAME:
-                return dict(rec.metadata)
+                meta = dict(rec.metadata)
+                crc = meta.pop(METADATA_CRC_KEY, None)
+                if crc is not None and crc != metadata_crc(meta):
+                    raise InputError(
+                        path,
+                        f"corrupt MCAP metadata: the 'hsitool' record fails its CRC ({crc} "
+                        f"stored, {metadata_crc(meta)} computed)",
+                        field=METADATA_NAME,
+                    )
+                return meta
     except Exception as err:  # McapError, ValueError, EOFError, struct.error of a bad record
         raise InputError(path, f"corrupt MCAP metadata ({type(err).__name__}: {err})") from err
     finally:

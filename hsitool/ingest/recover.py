@@ -147,7 +147,14 @@ def recover(src: str | Path, out: str | Path) -> RecoverSummary:
     from hsitool import __version__
     from hsitool.atomic import atomic_write
     from hsitool.ingest.mcapfile import ChunkError, McapChunkWriter, decompress_chunk
-    from hsitool.ingest.schema import GOALS_TOPIC, METADATA_NAME, SCHEMA_VERSION
+    from hsitool.ingest.schema import (
+        GOALS_TOPIC,
+        METADATA_CRC_KEY,
+        METADATA_NAME,
+        SCHEMA_VERSION,
+        metadata_crc,
+        seal_metadata,
+    )
 
     src, out = Path(src), Path(out)
     if src.is_dir():
@@ -186,7 +193,11 @@ def recover(src: str | Path, out: str | Path) -> RecoverSummary:
                     rec = Metadata.read(ReadDataStream(io.BytesIO(body)))
                 except Exception:  # a corrupt metadata record: skipped
                     continue
-                w.add_metadata(rec.name, dict(rec.metadata))
+                meta = dict(rec.metadata)
+                crc = meta.get(METADATA_CRC_KEY)
+                if rec.name == METADATA_NAME and crc is not None and crc != metadata_crc(meta):
+                    continue  # fails its CRC: lost (a record is synthesised below)
+                w.add_metadata(rec.name, meta)
                 summary.metadata += 1
                 metadata_seen = metadata_seen or rec.name == METADATA_NAME
             elif op in (_OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE):
@@ -200,7 +211,8 @@ def recover(src: str | Path, out: str | Path) -> RecoverSummary:
         summary.goals = copy.summary_topics.get(GOALS_TOPIC, 0)
         summary.per_topic = dict(copy.summary_topics)
         if not metadata_seen:
-            w.add_metadata(METADATA_NAME, _synthetic_metadata(src, summary, SCHEMA_VERSION))
+            meta = _synthetic_metadata(src, summary, SCHEMA_VERSION)
+            w.add_metadata(METADATA_NAME, seal_metadata(meta))
             summary.metadata += 1
         w.finish()
     return summary

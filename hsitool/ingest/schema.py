@@ -28,6 +28,7 @@ __all__ = [
     "GOALS_TOPIC",
     "GOAL_SCHEMA",
     "MAX_TIME_S",
+    "METADATA_CRC_KEY",
     "METADATA_NAME",
     "OBSTACLES_TOPIC",
     "POINT_DTYPE",
@@ -35,7 +36,9 @@ __all__ = [
     "TRACKS_TOPIC",
     "TRACK_SCHEMA",
     "custom_messages",
+    "metadata_crc",
     "pointcloud_template",
+    "seal_metadata",
     "seconds_to_ns",
     "varint",
     "varint_cached",
@@ -47,6 +50,8 @@ AGENTS_TOPIC = "/agents"
 GOALS_TOPIC = "/goals"
 OBSTACLES_TOPIC = "/obstacles"
 METADATA_NAME = "hsitool"
+#: Key of the CRC-32 that seals the ``hsitool`` metadata record (MCAP metadata has no CRC).
+METADATA_CRC_KEY = "crc32"
 FRAME_ID = "world"
 
 AGENT_KINDS = ("human", "robot", "object")
@@ -211,3 +216,19 @@ def pointcloud_template() -> tuple[Any, bytes]:
     msg.pose.orientation.w = 1.0
     # field numbers of foxglove.PointCloud: timestamp = 1, data = 6 (checked in tests)
     return PointCloud, msg.SerializeToString()
+
+
+def metadata_crc(meta: dict[str, str]) -> str:
+    """CRC-32 (zlib) of the record's other keys and values, sorted by key, as 8 hex digits."""
+    import zlib
+
+    text = "".join(f"{k}={v}\n" for k, v in sorted(meta.items()) if k != METADATA_CRC_KEY)
+    return f"{zlib.crc32(text.encode('utf-8')):08x}"
+
+
+def seal_metadata(meta: dict[str, str]) -> dict[str, str]:
+    """``meta`` with its :data:`METADATA_CRC_KEY`: a flipped byte in a value (MCAP metadata
+    records carry no CRC of their own) is then detected on read instead of read as data."""
+    out = {k: v for k, v in meta.items() if k != METADATA_CRC_KEY}
+    out[METADATA_CRC_KEY] = metadata_crc(out)
+    return out

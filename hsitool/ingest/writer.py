@@ -35,6 +35,7 @@ from hsitool.ingest.schema import (
     custom_messages,
     file_descriptor_set,
     pointcloud_template,
+    seal_metadata,
     seconds_to_ns,
     varint,
     varint_cached,
@@ -414,7 +415,7 @@ class TrackWriter:
             from hsitool import __version__
 
             meta["converter_version"] = __version__
-            self._w.add_metadata(METADATA_NAME, meta)
+            self._w.add_metadata(METADATA_NAME, seal_metadata(meta))
             self._w.finish()
             self._fh.flush()
             os.fsync(self._fh.fileno())

@@ -132,3 +132,29 @@ def test_intact_log_reads_identically(log: Path) -> None:
     assert table.num_rows == 900
     assert read_agents(log).num_rows == 3
     assert read_metadata(log)["rows_written"] == "900"
+
+
+def test_flips_in_the_metadata_record_are_detected(log: Path, tmp_path: Path, capsys) -> None:
+    """MCAP metadata records have no CRC: hsitool seals its record with one (``crc32``)."""
+    from mcap.reader import make_reader
+
+    with open(log, "rb") as fh:
+        summary = make_reader(fh).get_summary()
+    assert summary is not None
+    (index,) = [m for m in summary.metadata_indexes if m.name == "hsitool"]
+    ref = read_metadata(log)
+    assert "crc32" not in ref and ref["rows_written"] == str(tracks_table(log).num_rows)
+    data = log.read_bytes()
+    record = data[index.offset : index.offset + index.length]
+    # every byte of the value of rows_written, flipped in its low bit
+    starts = [index.offset + record.index(key) + len(key) + 4 for key in (b"rows_written",)]
+    width = len(ref["rows_written"])
+    detected = 0
+    for pos in [p + i for p in starts for i in range(width)]:
+        bad = tmp_path / f"m{pos}.mcap"
+        bad.write_bytes(data[:pos] + bytes([data[pos] ^ 1]) + data[pos + 1 :])
+        with pytest.raises(InputError, match="fails its CRC"):
+            read_metadata(bad)
+        detected += 1
+    assert detected == width
+    assert_fault(run_main(capsys, "info", str(bad)), str(bad), "metadata", "CRC")
