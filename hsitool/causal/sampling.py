@@ -169,7 +169,7 @@ def sample_features(
     missing = [c for c in variables if c not in dataset.schema.names]  # type: ignore[attr-defined]
     if missing:
         raise CausalError(f"features lack the variables {missing}")
-    from hsitool.features.store import row_filter
+    from hsitool.features.store import check_unique, checked_batches, row_filter
 
     filt = row_filter(agents, only_kept)
     index = _segment_index(dataset, filt)
@@ -181,10 +181,15 @@ def sample_features(
     chosen = index.take(pa.array(seg_rows))
     want = sorted(set(chosen.column("agent_id").to_pylist()))
     agent_filter = pc.field("agent_id").isin(want)
-    rows = dataset.to_table(  # type: ignore[attr-defined]
-        columns=["t", "agent_id", "segment", *variables],
-        filter=agent_filter if filt is None else filt & agent_filter,
-    ).sort_by([("agent_id", "ascending"), ("segment", "ascending"), ("t", "ascending")])
+    columns = ["t", "agent_id", "segment", *variables]
+    batches = checked_batches(  # schema, nulls and non-finite values checked per part
+        dataset, columns=columns, filter=agent_filter if filt is None else filt & agent_filter
+    )
+    schema = dataset.schema.empty_table().select(columns).schema  # type: ignore[attr-defined]
+    rows = pa.Table.from_batches(list(batches), schema=schema).sort_by(
+        [("agent_id", "ascending"), ("segment", "ascending"), ("t", "ascending")]
+    )
+    check_unique(features_dir, rows)  # a copied part file is refused, not sampled twice
     table = _cut_blocks(rows, chosen, block_no, block)
     t = index.column("t_min").to_numpy(), index.column("t_max").to_numpy()
     out = SampledTable(

@@ -40,6 +40,7 @@ __all__ = [
     "REPORT_SCHEMA",
     "REQUIRED_COLUMNS",
     "agent_key",
+    "check_unique",
     "checked_batches",
     "declared_schema",
     "feature_schema",
@@ -182,7 +183,7 @@ def _check_part_values(path: Path, table: pa.Table, declared: pa.Schema) -> None
                 raise InputError(path, f"{bad} rows are not finite numbers", field=name)
 
 
-def _check_unique(features_dir: str | Path, table: pa.Table) -> None:
+def check_unique(features_dir: str | Path, table: pa.Table) -> None:
     """Rows sorted by (agent_id, segment, t) must differ in that key."""
     n = table.num_rows
     if n < 2:
@@ -305,7 +306,7 @@ def load_features(
         if absent:
             raise FeaturesError(f"{features_dir}: no features for agents {absent}")
     table = table.sort_by([(k, "ascending") for k in _KEY])
-    _check_unique(features_dir, table)
+    check_unique(features_dir, table)
     return table
 
 

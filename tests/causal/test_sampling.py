@@ -87,3 +87,17 @@ def test_auto_cap_follows_the_test_cost() -> None:
     assert auto_max_samples("gpdc") < auto_max_samples("cmiknn") < auto_max_samples("gpdc-fast")
     assert auto_max_samples("gpdc-fast") < auto_max_samples("parcorr")
     assert set(AUTO_MAX_SAMPLES) == {"gpdc", "gpdc-fast", "cmiknn", "parcorr"}
+
+
+def test_a_copied_part_file_is_refused_not_sampled_twice(tmp_path: Path) -> None:
+    import shutil
+
+    import pytest
+
+    from hsitool.errors import InputError
+
+    folder = _write(_day(), tmp_path / "f", parts=3)
+    part = folder / "features" / "dataset=synthetic" / "part-00001.parquet"
+    shutil.copy(part, part.with_name("part-00009.parquet"))  # the same rows twice
+    with pytest.raises(InputError, match="duplicated rows"):
+        sample_features(folder, ["theta_g", "d_g", "v"], 2_000, seed=0)
