@@ -12,10 +12,15 @@ from hsitool.viz import write_recording
 from hsitool.viz.screenshot import LAVAPIPE_ICD, cli_screenshot, screenshot
 from hsitool.viz.style import HUMAN_PALETTE, ROBOT_COLOUR, VARIABLE_COLOURS
 
-pytestmark = pytest.mark.skipif(
-    not LAVAPIPE_ICD.is_file(),
-    reason=f"no Vulkan software driver: {LAVAPIPE_ICD} missing (install mesa-vulkan-drivers)",
-)
+pytestmark = [
+    pytest.mark.skipif(
+        not LAVAPIPE_ICD.is_file(),
+        reason=f"no Vulkan software driver: {LAVAPIPE_ICD} missing (install mesa-vulkan-drivers)",
+    ),
+    # one pytest-xdist worker runs these one after the other: never two software-rendered
+    # viewers at once on the suite's cores
+    pytest.mark.xdist_group("rerun-viewer"),
+]
 
 # regions of the default blueprint (fractions of width, height): the world view is the left
 # 2/5; the causal graph view is the first of three views in the lower half of the right 3/5
