@@ -13,7 +13,6 @@ from __future__ import annotations
 import logging
 import os
 from collections import Counter
-from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
 
@@ -22,11 +21,19 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 from hsitool.errors import IngestError
+from hsitool.ingest.batches import (
+    Obstacle,
+    SourceInfo,
+    WriteSummary,
+    check_range,
+    concat_batches,
+    normalise,
+    source_name,
+)
 from hsitool.ingest.schema import (
     AGENT_KINDS,
     AGENTS_TOPIC,
     GOALS_TOPIC,
-    MAX_TIME_S,
     METADATA_NAME,
     OBSTACLES_TOPIC,
     POINT_DTYPE,
@@ -45,47 +52,6 @@ from hsitool.ingest.tempfiles import remove_stale_temps, temp_path
 __all__ = ["Obstacle", "SourceInfo", "TrackWriter", "WriteSummary"]
 
 log = logging.getLogger(__name__)
-
-
-@dataclass
-class SourceInfo:
-    """Where a log came from; stored in the ``hsitool`` metadata record."""
-
-    dataset: str
-    source_file: str
-    converter: str
-    run: str = ""
-    frame_rate_hz: float | None = None
-    conversions: str = ""
-    extra: dict[str, str] = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class Obstacle:
-    """A static obstacle: a polygon (xs, ys) or, with one vertex, a disc of ``radius``."""
-
-    obstacle_id: str
-    xs: tuple[float, ...]
-    ys: tuple[float, ...]
-    radius: float = 0.0
-
-
-@dataclass
-class WriteSummary:
-    """What a conversion wrote and dropped."""
-
-    path: str
-    rows_read: int
-    rows_written: int
-    frames: int
-    agents: int
-    dropped: dict[str, int]
-    t_start: float | None
-    t_end: float | None
-
-    @property
-    def rows_dropped(self) -> int:
-        return sum(self.dropped.values())
 
 
 class TrackWriter:
@@ -223,9 +189,9 @@ class TrackWriter:
             batch = batch.combine_chunks().to_batches()[0]
         if batch.num_rows == 0:
             return
-        batch = _normalise(batch)
+        batch = normalise(batch)
         t = batch.column("t").to_numpy()
-        _check_range(self.source.source_file, batch, t)
+        check_range(self.source.source_file, batch, t)
         back = np.diff(t) < 0
         if back.any() or (self._last_t is not None and t[0] < self._last_t):
             bad = int(np.argmax(back)) + 1 if back.any() else 0
@@ -239,7 +205,7 @@ class TrackWriter:
                 self._write_frames(self._pending)
             else:  # the time step continues in this batch: merge its rows (plain string ids)
                 m = int(np.searchsorted(t, pending_t, side="right"))
-                head = _concat([self._pending, batch.slice(0, m)])
+                head = concat_batches([self._pending, batch.slice(0, m)])
                 self._pending = None
                 if m == batch.num_rows:  # the whole batch is that time step
                     batch, t = head, head.column("t").to_numpy()
@@ -286,7 +252,7 @@ class TrackWriter:
                 self._agent_kind.append(kind)
                 t0 = seconds_to_ns(float(t_col[int(first_rows[local])].as_py()))
                 msg = self._agent_cls(
-                    index=idx, id=agent_id, kind=kind, source_name=_source_name(agent_id)
+                    index=idx, id=agent_id, kind=kind, source_name=source_name(agent_id)
                 )
                 new.append((t0, msg.SerializeToString()))
             local_to_global[local] = idx
@@ -458,66 +424,3 @@ class TrackWriter:
         finally:
             if not self._live and self._tmp.exists():
                 self._tmp.unlink()
-
-
-def _check_range(source: str, batch: pa.RecordBatch, t: np.ndarray) -> None:
-    """Last guard for converters that skipped :func:`hsitool.ingest.common.check_values`:
-    times finite in 0 .. MAX_TIME_S, x and y finite, z, velocities and heading finite or NaN."""
-    bad_t = ~((t >= 0.0) & (t <= MAX_TIME_S))  # NaN compares False
-    if bad_t.any():
-        value = float(t[int(np.argmax(bad_t))])
-        raise IngestError(
-            f"{source}: time {value!r} s is not a log time (finite, 0 .. {MAX_TIME_S:.3g} s)"
-        )
-    for name in ("x", "y", "z", "vx", "vy", "heading"):
-        col = batch.column(name).to_numpy(zero_copy_only=False)
-        bad = ~np.isfinite(col) if name in ("x", "y") else np.isinf(col)
-        if bad.any():
-            row = int(np.argmax(bad))
-            raise IngestError(
-                f"{source}: {name} = {float(col[row])!r} at t = {float(t[row])!r} s "
-                "(positions must be finite numbers)"
-            )
-
-
-def _source_name(agent_id: str) -> str:
-    return agent_id.rsplit("/", 1)[-1]
-
-
-def _concat(batches: list[pa.RecordBatch]) -> pa.RecordBatch:
-    """Concatenate batches, decoding dictionary ids to plain strings first."""
-    plain = []
-    for b in batches:
-        col = b.column("agent_id")
-        if pa.types.is_dictionary(col.type):
-            b = b.set_column(
-                b.schema.get_field_index("agent_id"), "agent_id", col.cast(pa.string())
-            )
-        plain.append(b)
-    return pa.Table.from_batches(plain).combine_chunks().to_batches()[0]
-
-
-def _normalise(batch: pa.RecordBatch) -> pa.RecordBatch:
-    """Cast to the track schema (ids may stay dictionary-encoded), fill optional columns."""
-    n = batch.num_rows
-    cols: dict[str, pa.Array] = {}
-    names = set(batch.schema.names)
-    for req in ("t", "agent_id", "kind", "x", "y"):
-        if req not in names:
-            raise IngestError(f"track batch lacks column {req!r}")
-    for name in ("t", "x", "y", "z", "vx", "vy", "heading"):
-        if name in names:
-            col = batch.column(name)
-            cols[name] = col if col.type == pa.float64() else pc.cast(col, pa.float64())
-        else:
-            cols[name] = pa.array(np.zeros(n) if name == "z" else np.full(n, np.nan))
-    for name in ("agent_id", "kind"):
-        col = batch.column(name)
-        if pa.types.is_dictionary(col.type) and pa.types.is_string(col.type.value_type):
-            cols[name] = col
-        elif col.type != pa.string():
-            cols[name] = pc.cast(col, pa.string())
-        else:
-            cols[name] = col
-    order = ("t", "agent_id", "kind", "x", "y", "z", "vx", "vy", "heading")
-    return pa.RecordBatch.from_arrays([cols[k] for k in order], names=list(order))
