@@ -15,7 +15,7 @@ from causal_synth import lag1_graph, simulate_scm
 
 from hsitool.causal import CausalGraph, predict
 
-predict_mod = sys.modules["hsitool.causal.predict"]
+evaluation_mod = sys.modules["hsitool.causal.evaluation"]  # where the block loop lives
 
 
 def _graph(names: list[str], links: list[tuple[str, str]] | None = None) -> CausalGraph:
@@ -57,7 +57,7 @@ def test_results_do_not_depend_on_the_block_size(monkeypatch: pytest.MonkeyPatch
     table = simulate_scm("human-goal", seed=3, length=100)
     graph = _graph(["theta_g", "d_g", "v"], [("d_g", "v"), ("theta_g", "d_g")])
     big = predict(table, graph, max_train=120, horizon=2, ci_resamples=50)
-    monkeypatch.setattr(predict_mod, "BLOCK", 7)
+    monkeypatch.setattr(evaluation_mod, "BLOCK", 7)
     small = predict(table, graph, max_train=120, horizon=2, ci_resamples=50)
     # the same numbers up to the order of floating-point summation
     assert _rounded(big.to_dict()) == _rounded(small.to_dict())
