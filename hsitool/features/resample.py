@@ -104,12 +104,16 @@ def concat_rows(parts: list[np.ndarray]) -> np.ndarray:
     return out
 
 
-def record_columns(arr: np.ndarray, block: int = 8192) -> dict[str, np.ndarray]:
-    """The fields of a structured array as contiguous columns.
+def record_columns(
+    arr: np.ndarray, order: np.ndarray | None = None, block: int = 8192
+) -> dict[str, np.ndarray]:
+    """The fields of a structured array (its rows taken in ``order``, if given) as contiguous
+    columns.
 
     The aligned sample dtypes keep every field in its own 8-byte slot; their rows are
-    transposed block by block (one pass over the records, ~4x faster than copying the fields
-    one by one, which reads every record once per field). Other dtypes: field by field.
+    transposed in one pass over the records (~4x faster than copying the fields one by one,
+    which reads every record once per field; with ``order``, one compiled gather instead of a
+    copy of the records and then the transposition). Other dtypes: field by field.
     """
     dtype = arr.dtype
     names = dtype.names or ()
@@ -123,12 +127,17 @@ def record_columns(arr: np.ndarray, block: int = 8192) -> dict[str, np.ndarray]:
             for n in names
         )
     ):
+        if order is not None:
+            arr = take_rows(arr, order)
         return {n: np.ascontiguousarray(arr[n]) for n in names}
     n_rows = len(arr)
     raw = arr.view(np.uint64).reshape(n_rows, slots)
     out = np.empty((slots, n_rows), np.uint64)
-    for a in range(0, n_rows, block):
-        out[:, a : a + block] = raw[a : a + block].T
+    if order is not None:
+        _gather_slots(raw, np.ascontiguousarray(order, np.int64), out)
+    else:
+        for a in range(0, n_rows, block):
+            out[:, a : a + block] = raw[a : a + block].T
     cols = {}
     for name in names:
         ftype, offset = fields[name][0], fields[name][1]
@@ -138,6 +147,16 @@ def record_columns(arr: np.ndarray, block: int = 8192) -> dict[str, np.ndarray]:
         else:  # little-endian: the value is the slot's leading bytes
             cols[name] = np.ascontiguousarray(slot.view(ftype)[:: 8 // ftype.itemsize])
     return cols
+
+
+@kernel
+def _gather_slots(raw: np.ndarray, order: np.ndarray, out: np.ndarray) -> None:
+    """``out[:, i] = raw[order[i]]``: rows of 8-byte slots gathered into columns."""
+    slots = raw.shape[1]
+    for i in range(len(order)):
+        src = order[i]
+        for j in range(slots):
+            out[j, i] = raw[src, j]
 
 
 def with_obstacle_fields(samples: np.ndarray) -> np.ndarray:

@@ -14,7 +14,7 @@ import pyarrow as pa
 from hsitool.features.goals import GoalSet, OnlineState, hindsight_goals_segments, online_goals
 from hsitool.features.kinematics import goal_terms, median_filter
 from hsitool.features.params import FeatureParams
-from hsitool.features.resample import Resampler, record_columns, take_rows
+from hsitool.features.resample import Resampler, record_columns
 from hsitool.features.store import (
     BASE_SCHEMA,
     FEATURES_SUBDIR,
@@ -213,9 +213,8 @@ class SegmentWriter:
         # (code, k) order is (code, seg, k) order: segments are consecutive in time per agent;
         # the fields become contiguous columns on the way (faster to compute with)
         key = arr["code"].astype(np.int64) << 40 | arr["k"]
-        if not np.all(key[1:] > key[:-1]):
-            arr = take_rows(arr, np.argsort(key, kind="stable"))
-        table = self.table(record_columns(arr))
+        order = None if np.all(key[1:] > key[:-1]) else np.argsort(key, kind="stable")
+        table = self.table(record_columns(arr, order))
         self.rows += table.num_rows
         self.kept += int(np.count_nonzero(table.column("kept").to_numpy(zero_copy_only=False)))
         self._pending.append(table)

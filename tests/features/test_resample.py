@@ -149,8 +149,12 @@ def test_record_columns_equal_the_fields() -> None:
                 arr[name] = rng.uniform(size=len(arr)) < 0.5
             else:
                 arr[name] = rng.integers(-(2**30), 2**30, len(arr))
-        cols = record_columns(arr, block=4096)
-        assert list(cols) == list(dtype.names or ())
-        for name, col in cols.items():
-            assert col.dtype == dtype[name] and col.flags.c_contiguous
-            np.testing.assert_array_equal(col, arr[name])
+        order = rng.permutation(len(arr))
+        for rows, cols in (
+            (arr, record_columns(arr, block=4096)),
+            (arr[order], record_columns(arr, order)),
+        ):
+            assert list(cols) == list(dtype.names or ())
+            for name, col in cols.items():
+                assert col.dtype == dtype[name] and col.flags.c_contiguous
+                np.testing.assert_array_equal(col, rows[name])
