@@ -36,7 +36,7 @@ def _fill_kernel(
     cone: bool,
 ) -> None:
     """``ob`` and ``ob_dist`` of every sample; with ``cone``, the VO fields of the samples whose
-    obstacle is within ``eta0`` by :func:`hsitool.features.vo.vo_cone`'s formulas (the paper's
+    obstacle is within ``eta0``: the values of :func:`hsitool.features.vo.vo_cone` (the paper's
     cone; tests/features/test_vo.py checks the two agree)."""
     for i in range(len(samples)):
         rec = samples[i]
@@ -53,16 +53,20 @@ def _fill_kernel(
         dx, dy = ob.x - rec.x, ob.y - rec.y
         norm = np.hypot(dx, dy)
         ux, uy = (dx / norm, dy / norm) if norm > 0 else (1.0, 0.0)
-        alpha = np.arcsin(min(max(radius / (norm if norm > 0 else radius), 0.0), 1.0))
+        # the cone's half-angle alpha = asin(R / d) as its sine and cosine, and the relative
+        # velocity's angle phi to the line of sight through its dot and cross products: the same
+        # values as vo_cone's, without trigonometric calls (inside: cos phi >= cos alpha;
+        # speed * sin(alpha - phi) = sin alpha * dot - cos alpha * |cross|)
+        sa = min(max(radius / norm, 0.0), 1.0) if norm > 0 else 1.0
+        ca = np.sqrt(1.0 - sa * sa)
         wx, wy = rec.vx - ob.vx, rec.vy - ob.vy
         speed = np.hypot(wx, wy)
-        phi = abs(np.arctan2(ux * wy - uy * wx, ux * wx + uy * wy))
-        inside = speed > 0 and phi <= alpha
+        dot, cross = ux * wx + uy * wy, abs(ux * wy - uy * wx)
+        inside = speed > 0 and dot >= ca * speed
         rec.inside = inside
         rec.d_op = speed if inside else 0.0
-        rec.d_bp = speed * np.sin(max(alpha - phi, 0.0)) if inside else 0.0
+        rec.d_bp = max(sa * dot - ca * cross, 0.0) if inside else 0.0
         rec.apex_x, rec.apex_y = rec.x + ob.vx, rec.y + ob.vy
-        ca, sa = np.cos(alpha), np.sin(alpha)
         rec.left_x, rec.left_y = ux * ca - uy * sa, ux * sa + uy * ca
         rec.right_x, rec.right_y = ux * ca + uy * sa, -ux * sa + uy * ca
 
