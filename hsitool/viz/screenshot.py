@@ -195,11 +195,15 @@ def cli_screenshot(
     env: dict[str, str] | None = None,
     timeout: float = 120.0,
 ) -> subprocess.CompletedProcess[str]:
-    """``rerun RRD --headless --screenshot-to PNG --window-size SIZE --renderer vulkan``."""
+    """``rerun RRD --headless --port FREE --screenshot-to PNG --window-size SIZE --renderer
+    vulkan``. Its own free port: on the default one (9876) rerun hands the file to any viewer
+    already listening there (another test's, another user's) and shows nothing itself."""
     cmd = [
         rerun_executable(),
         str(rrd),
         "--headless",
+        "--port",
+        str(_free_port()),
         "--screenshot-to",
         str(png),
         "--window-size",
