@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
-from conftest import AGENTS, Bundle
+from viz_scene import AGENTS, Bundle
 from viz_support import path, read_rrd
 
 from hsitool.viz import write_recording

@@ -12,7 +12,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
-from conftest import AGENTS, GRAPH, Bundle
+from viz_scene import AGENTS, GRAPH, Bundle
 from viz_support import path, positions, read_rrd
 
 from hsitool.errors import InputError, VizError

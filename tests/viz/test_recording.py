@@ -10,7 +10,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 import pytest
-from conftest import AGENTS, GAP, GAP_AGENT, GOALS, Bundle, write_log
+from viz_scene import AGENTS, GAP, GAP_AGENT, GOALS, Bundle, write_log
 from viz_support import blueprint_views, path, positions, read_rrd, scalars
 
 from hsitool.errors import InputError, OptionError

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import Bundle
+from viz_scene import Bundle
 
 from hsitool.viz import write_recording
 from hsitool.viz.screenshot import LAVAPIPE_ICD, cli_screenshot, screenshot
