@@ -14,7 +14,7 @@ import numpy as np
 
 from hsitool.features.jit import kernel
 from hsitool.features.neighbours import nearest_same_step
-from hsitool.features.vo import vo_triangle
+from hsitool.features.vo import VOResult, vo_triangle
 
 __all__ = ["annotate_obstacles"]
 
@@ -71,6 +71,22 @@ def _fill_kernel(
         rec.right_x, rec.right_y = ux * ca + uy * sa, -ux * sa + uy * ca
 
 
+def _triangles(
+    samples: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    a: np.ndarray,
+    b: np.ndarray,
+    eta0: float,
+    dt: float,
+) -> VOResult:
+    """The authors' VO triangle of sample rows ``a`` against rows ``b``."""
+    vx, vy = samples["vx"], samples["vy"]
+    pa, va = np.column_stack([x[a], y[a]]), np.column_stack([vx[a], vy[a]])
+    pb, vb = np.column_stack([x[b], y[b]]), np.column_stack([vx[b], vy[b]])
+    return vo_triangle(pa, va, pb, vb, eta0, dt)
+
+
 def annotate_obstacles(
     samples: np.ndarray,
     eligible: np.ndarray,
@@ -101,13 +117,7 @@ def annotate_obstacles(
     if variant != "paper":
         near = np.flatnonzero((other >= 0) & (odist < eta0))
         if len(near):
-            b = other[near]
-            vx, vy = samples["vx"], samples["vy"]
-            pa = np.column_stack([x[near], y[near]])
-            va = np.column_stack([vx[near], vy[near]])
-            pb = np.column_stack([x[b], y[b]])
-            vb = np.column_stack([vx[b], vy[b]])
-            res = vo_triangle(pa, va, pb, vb, eta0, dt)
+            res = _triangles(samples, x, y, near, other[near], eta0, dt)
             for name in VO_FIELDS:
                 samples[name][near] = getattr(res, name)
 
@@ -115,7 +125,7 @@ def annotate_obstacles(
         from scipy.spatial import cKDTree
 
         k = samples["k"]
-        pts = np.column_stack([samples["x"], samples["y"], (k - k.min()).astype(np.float64) * _SEP])
+        pts = np.column_stack([x, y, (k - k.min()).astype(np.float64) * _SEP])
         elig_rows = np.flatnonzero(elig)
         tree = cKDTree(pts[elig_rows], balanced_tree=False, compact_nodes=False)
         all_tree = cKDTree(pts, balanced_tree=False, compact_nodes=False)
@@ -125,10 +135,6 @@ def annotate_obstacles(
         keep = (ai != bi) & (pairs["v"] < eta0)
         ai, bi = ai[keep], bi[keep]
         if len(ai):
-            pa = np.column_stack([samples["x"][ai], samples["y"][ai]])
-            va = np.column_stack([samples["vx"][ai], samples["vy"][ai]])
-            pb = np.column_stack([samples["x"][bi], samples["y"][bi]])
-            vb = np.column_stack([samples["vx"][bi], samples["vy"][bi]])
-            res = vo_triangle(pa, va, pb, vb, eta0, dt)
+            res = _triangles(samples, x, y, ai, bi, eta0, dt)
             terms = np.exp(res.d_op + res.d_bp)
             samples["risk_sum"] = np.bincount(ai, weights=terms, minlength=n)

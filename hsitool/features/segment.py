@@ -136,13 +136,12 @@ class SegmentWriter:
         self.goal_samples += int(has_goal.sum())
         self._with_goal = _mark(self._with_goal, code[has_goal])
         gi = np.maximum(g, 0)
+        goal_col = coded(gi, self._goal_ids, has_goal)
         if len(self.goals):
             gx = np.where(has_goal, self.goals.x[gi], np.nan)
             gy = np.where(has_goal, self.goals.y[gi], np.nan)
-            goal_col = coded(gi, self._goal_ids, has_goal)
         else:
             gx = gy = np.full(n, np.nan)
-            goal_col = coded(gi, self._goal_ids, has_goal)
         theta, d_g = goal_terms(x, y, gx, gy, p.theta_wrap)
         raw_speed = np.hypot(arr["vx"], arr["vy"])
         v = raw_speed
