@@ -169,7 +169,7 @@ def sample_features(
     missing = [c for c in variables if c not in dataset.schema.names]  # type: ignore[attr-defined]
     if missing:
         raise CausalError(f"features lack the variables {missing}")
-    from hsitool.features.store import check_unique, checked_batches, row_filter
+    from hsitool.features.store import load_features, row_filter
 
     filt = row_filter(agents, only_kept)
     index = _segment_index(dataset, filt)
@@ -180,16 +180,11 @@ def sample_features(
     seg_rows, block_no, candidates = _choose(index, max_samples, block, rng)
     chosen = index.take(pa.array(seg_rows))
     want = sorted(set(chosen.column("agent_id").to_pylist()))
-    agent_filter = pc.field("agent_id").isin(want)
+    # the chosen agents' rows through the checked reader (schema, nulls, non-finite values,
+    # duplicated rows: a copied part file is refused, not sampled twice)
     columns = ["t", "agent_id", "segment", *variables]
-    batches = checked_batches(  # schema, nulls and non-finite values checked per part
-        dataset, columns=columns, filter=agent_filter if filt is None else filt & agent_filter
-    )
-    schema = dataset.schema.empty_table().select(columns).schema  # type: ignore[attr-defined]
-    rows = pa.Table.from_batches(list(batches), schema=schema).sort_by(
-        [("agent_id", "ascending"), ("segment", "ascending"), ("t", "ascending")]
-    )
-    check_unique(features_dir, rows)  # a copied part file is refused, not sampled twice
+    rows = load_features(features_dir, agents=want, columns=columns, only_kept=only_kept)
+    rows = rows.select(columns)
     table = _cut_blocks(rows, chosen, block_no, block)
     t = index.column("t_min").to_numpy(), index.column("t_max").to_numpy()
     out = SampledTable(

@@ -206,6 +206,8 @@ def read_metadata(path: str | Path) -> dict[str, str]:
                         field=METADATA_NAME,
                     )
                 return meta
+    except InputError:
+        raise
     except Exception as err:  # McapError, ValueError, EOFError, struct.error of a bad record
         raise InputError(path, f"corrupt MCAP metadata ({type(err).__name__}: {err})") from err
     finally:
