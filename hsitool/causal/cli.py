@@ -8,6 +8,7 @@ from typing import Annotated, Any
 import typer
 
 from hsitool.causal.params import DiscoverParams, PredictParams, WindowParams
+from hsitool.causal.transfer import TransferParams
 from hsitool.cliparams import params_command
 from hsitool.params import OutputOptions
 
@@ -104,7 +105,47 @@ def predict_cmd(
     )
 
 
+@params_command(predict=PredictParams, transfer=TransferParams, output=OutputOptions)
+def transfer_cmd(
+    train: Annotated[
+        Path, typer.Argument(help="Log to train on: a features folder or a pipeline output.")
+    ],
+    tests: Annotated[
+        list[Path], typer.Argument(help="Logs to test on (features folders or pipeline outputs).")
+    ],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Output folder TRANSFER_DIR.")],
+    given: dict[str, dict[str, Any]],
+    graph: Annotated[
+        Path | None,
+        typer.Option("--graph", "-g", help="graph.json (default: TRAIN/graph/graph.json)."),
+    ] = None,
+) -> None:
+    """Train on one log, test on others: causal vs non-causal GPR with their paired difference
+    and its 95 % interval, next to persistence and constant velocity (docs/causal.md).
+
+    Writes report.md (one table per test log and TRAIN's own split, with a verdict per
+    variable), transfer.json, one prediction folder per run and manifest.json.
+
+    Example: hsitool transfer out/eth out/hotel out/zara -o out/eth_transfer
+
+    Example: hsitool transfer eth/features hotel/features --graph eth/graph/graph.json -o t
+    """
+    from hsitool.causal.transfer import run_transfer
+
+    params, tp = PredictParams(**given["predict"]), TransferParams(**given["transfer"])
+    runs = run_transfer(train, tests, out, params, tp, graph=graph, **given["output"])
+    for run in runs:
+        m = run.result.mean_difference
+        typer.echo(
+            f"{out / run.name}: mean NMAE causal {run.result.mean['causal']:.4f}, non-causal "
+            f"{run.result.mean['non_causal']:.4f}, difference {m.value:+.4f} "
+            f"[{m.low:+.4f}, {m.high:+.4f}]"
+        )
+    typer.echo(f"{out / 'report.md'}")
+
+
 def register(app: typer.Typer) -> None:
-    """Add ``discover`` and ``predict`` to the main app."""
+    """Add ``discover``, ``predict`` and ``transfer`` to the main app."""
     app.command("discover")(discover_cmd)
     app.command("predict")(predict_cmd)
+    app.command("transfer")(transfer_cmd)
