@@ -28,6 +28,7 @@ from hsitool.features.mining import GoalMiner
 from hsitool.features.obstacles import annotate_obstacles
 from hsitool.features.params import FeatureOptions, FeatureParams, rate_from_step
 from hsitool.features.resample import Resampler
+from hsitool.features.samples import Samples
 from hsitool.features.segment import SegmentWriter
 from hsitool.features.store import FEATURES_SUBDIR, REPORT_NAME
 from hsitool.features.stream import AgentTable, FeatureStream
@@ -163,13 +164,13 @@ def _resolve_goals(log_path: Path, p: FeatureParams, max_gap: float) -> tuple[Go
     return read_goal_csv(p.goal_source), "csv"
 
 
-def obstacle_step(p: FeatureParams, dt: float) -> Callable[[np.ndarray, np.ndarray], None] | None:
+def obstacle_step(p: FeatureParams, dt: float) -> Callable[[Samples, np.ndarray], None] | None:
     """The cross-agent step of :class:`FeatureStream` for ``p`` (closest obstacle and VO of
     final samples; None outside the moving-obstacles scenario)."""
     if p.scenario != "moving-obstacles":
         return None
 
-    def cross(final: np.ndarray, eligible: np.ndarray) -> None:
+    def cross(final: Samples, eligible: np.ndarray) -> None:
         annotate_obstacles(
             final,
             eligible,
@@ -237,8 +238,8 @@ def compute_features(
     goal_set, goal_source = _resolve_goals(log_path, p, max_gap)
 
     agents_table = AgentTable(p.agents)
-    # samples stay small (no obstacle fields) until their time step is final
-    resampler = Resampler(dt, max_gap, p.max_segment, obstacles=False, mode=p.resample)
+    # samples get the obstacle fields once their time step is final
+    resampler = Resampler(dt, max_gap, p.max_segment, mode=p.resample)
     total_rows = int(meta.get("rows_written", "0") or 0)
 
     # in every part file and the manifest (parts stay with their run); a digest of the log,

@@ -14,6 +14,7 @@ import numpy as np
 
 from hsitool.features.jit import kernel
 from hsitool.features.neighbours import nearest_same_step
+from hsitool.features.samples import Samples
 from hsitool.features.vo import VOResult, vo_triangle
 
 __all__ = ["annotate_obstacles"]
@@ -27,30 +28,29 @@ VO_FIELDS = ("inside", "d_op", "d_bp", "apex_x", "apex_y", "left_x", "left_y", "
 
 @kernel
 def _fill_kernel(
-    samples: np.ndarray,
-    code: np.ndarray,
+    state: tuple[np.ndarray, ...],
     other: np.ndarray,
     dist: np.ndarray,
-    eta0: float,
-    radius: float,
-    cone: bool,
+    geometry: tuple[float, float, bool],
+    out: tuple[np.ndarray, ...],
 ) -> None:
     """``ob`` and ``ob_dist`` of every sample; with ``cone``, the VO fields of the samples whose
     obstacle is within ``eta0``: the values of :func:`hsitool.features.vo.vo_cone` (the paper's
-    cone; tests/features/test_vo.py checks the two agree)."""
-    for i in range(len(samples)):
-        rec = samples[i]
+    cone; tests/features/test_vo.py checks the two agree). ``state``: code, x, y, vx, vy;
+    ``geometry``: eta0, the safety radius, cone; ``out``: the columns of :data:`VO_FIELDS`
+    preceded by ``ob`` and ``ob_dist`` (blank where nothing is written)."""
+    code, x, y, vx, vy = state
+    eta0, radius, cone = geometry
+    ob, ob_dist, o_in, o_dop, o_dbp, o_ax, o_ay, o_lx, o_ly, o_rx, o_ry = out
+    for i in range(len(code)):
         j = other[i]
         if j < 0:
-            rec.ob = -1
-            rec.ob_dist = np.nan
             continue
-        rec.ob = code[j]
-        rec.ob_dist = dist[i]
+        ob[i] = code[j]
+        ob_dist[i] = dist[i]
         if not cone or not dist[i] < eta0:
             continue
-        ob = samples[j]
-        dx, dy = ob.x - rec.x, ob.y - rec.y
+        dx, dy = x[j] - x[i], y[j] - y[i]
         norm = np.hypot(dx, dy)
         ux, uy = (dx / norm, dy / norm) if norm > 0 else (1.0, 0.0)
         # the cone's half-angle alpha = asin(R / d) as its sine and cosine, and the relative
@@ -59,20 +59,20 @@ def _fill_kernel(
         # speed * sin(alpha - phi) = sin alpha * dot - cos alpha * |cross|)
         sa = min(max(radius / norm, 0.0), 1.0) if norm > 0 else 1.0
         ca = np.sqrt(1.0 - sa * sa)
-        wx, wy = rec.vx - ob.vx, rec.vy - ob.vy
+        wx, wy = vx[i] - vx[j], vy[i] - vy[j]
         speed = np.hypot(wx, wy)
         dot, cross = ux * wx + uy * wy, abs(ux * wy - uy * wx)
         inside = speed > 0 and dot >= ca * speed
-        rec.inside = inside
-        rec.d_op = speed if inside else 0.0
-        rec.d_bp = max(sa * dot - ca * cross, 0.0) if inside else 0.0
-        rec.apex_x, rec.apex_y = rec.x + ob.vx, rec.y + ob.vy
-        rec.left_x, rec.left_y = ux * ca - uy * sa, ux * sa + uy * ca
-        rec.right_x, rec.right_y = ux * ca + uy * sa, -ux * sa + uy * ca
+        o_in[i] = inside
+        o_dop[i] = speed if inside else 0.0
+        o_dbp[i] = max(sa * dot - ca * cross, 0.0) if inside else 0.0
+        o_ax[i], o_ay[i] = x[i] + vx[j], y[i] + vy[j]
+        o_lx[i], o_ly[i] = ux * ca - uy * sa, ux * sa + uy * ca
+        o_rx[i], o_ry[i] = ux * ca + uy * sa, -ux * sa + uy * ca
 
 
 def _triangles(
-    samples: np.ndarray,
+    samples: Samples,
     x: np.ndarray,
     y: np.ndarray,
     a: np.ndarray,
@@ -88,7 +88,7 @@ def _triangles(
 
 
 def annotate_obstacles(
-    samples: np.ndarray,
+    samples: Samples,
     eligible: np.ndarray,
     *,
     variant: str,
@@ -97,23 +97,25 @@ def annotate_obstacles(
     search_range: float,
     dt: float,
 ) -> None:
-    """Fill the obstacle and VO fields of ``samples`` (SAMPLE_DTYPE) in place.
+    """Fill the obstacle and VO fields of ``samples`` (blank, see
+    :meth:`Samples.with_obstacles`) in place.
 
     ``eligible[code]`` says whether an agent counts as an obstacle (humans and robots).
     """
     n = len(samples)
     if n == 0:
         return
-    # the fields as contiguous columns, read once from the records
-    code = np.ascontiguousarray(samples["code"])
+    code = samples["code"]
     elig = eligible[code]
     if not elig.any():
         return
-    x, y = np.ascontiguousarray(samples["x"]), np.ascontiguousarray(samples["y"])
+    x, y = samples["x"], samples["y"]
     other, odist = nearest_same_step(samples["k"], code, x, y, elig, search_range)
-    # the closest obstacle, and the paper's VO cone of every sample within eta0 of it, straight
-    # into the records (one compiled pass; the array version took ~3x as long)
-    _fill_kernel(samples, code, other, odist, eta0, radius, variant == "paper")
+    # the closest obstacle, and the paper's VO cone of every sample within eta0 of it, into the
+    # columns (one compiled pass; the array version took ~3x as long)
+    state = (code, x, y, samples["vx"], samples["vy"])
+    out = tuple(samples[name] for name in ("ob", "ob_dist", *VO_FIELDS))
+    _fill_kernel(state, other, odist, (eta0, radius, variant == "paper"), out)
     if variant != "paper":
         near = np.flatnonzero((other >= 0) & (odist < eta0))
         if len(near):

@@ -25,169 +25,15 @@ is chunked.
 
 from __future__ import annotations
 
-import sys
-from typing import Any
-
 import numpy as np
 
 from hsitool.features.jit import kernel
 from hsitool.features.params import RESAMPLE_MODES
+from hsitool.features.samples import Samples
 
-__all__ = [
-    "BASE_DTYPE",
-    "RESAMPLE_MODES",
-    "SAMPLE_DTYPE",
-    "Resampler",
-    "blank_sample",
-    "concat_rows",
-    "record_columns",
-    "take_rows",
-    "with_obstacle_fields",
-]
-
-#: One resampled agent state, with the cross-agent (obstacle / VO) fields filled in later.
-SAMPLE_DTYPE = np.dtype(
-    [
-        ("code", "<i4"),  # agent index (order of first appearance)
-        ("k", "<i8"),  # grid index: t = origin + k * dt
-        ("seg", "<i4"),  # segment number of the agent
-        ("x", "<f8"),
-        ("y", "<f8"),
-        ("vx", "<f8"),
-        ("vy", "<f8"),
-        ("ob", "<i4"),  # closest obstacle's code, -1 when none within range
-        ("ob_dist", "<f8"),
-        ("inside", "?"),
-        ("d_op", "<f8"),
-        ("d_bp", "<f8"),
-        ("apex_x", "<f8"),
-        ("apex_y", "<f8"),
-        ("left_x", "<f8"),
-        ("left_y", "<f8"),
-        ("right_x", "<f8"),
-        ("right_y", "<f8"),
-        ("risk_sum", "<f8"),  # sim-code: sum over obstacles within eta0 of exp(d_op + d_bp)
-    ],
-    align=True,  # aligned fields: faster strided access
-)
-
-#: The same without the obstacle fields (human-goal scenario).
-BASE_DTYPE = np.dtype(
-    [(n, SAMPLE_DTYPE[n]) for n in ("code", "k", "seg", "x", "y", "vx", "vy")], align=True
-)
+__all__ = ["RESAMPLE_MODES", "Resampler"]
 
 _TOL = 1e-9
-
-
-def blank_sample(dtype: np.dtype) -> np.ndarray:
-    """A 0-d record with the "nothing known yet" values: no obstacle, NaN geometry, 0 terms."""
-    rec = np.zeros((), dtype)
-    for name in dtype.names or ():
-        if name == "ob":
-            rec[name] = -1
-        elif dtype[name] == np.float64 and name not in (
-            "x",
-            "y",
-            "vx",
-            "vy",
-            "d_op",
-            "d_bp",
-            "risk_sum",
-        ):
-            rec[name] = np.nan
-    return rec
-
-
-def take_rows(arr: np.ndarray, rows: np.ndarray) -> np.ndarray:
-    """``arr[rows]`` for a structured array (index or boolean ``rows``), copied as raw records:
-    NumPy's field-wise copy of structured items is ~10x slower."""
-    if rows.dtype == np.bool_:
-        rows = np.flatnonzero(rows)
-    out: np.ndarray = arr.take(rows)
-    return out
-
-
-def concat_rows(parts: list[np.ndarray]) -> np.ndarray:
-    """``np.concatenate(parts)`` for structured arrays of one dtype, as raw records."""
-    if len(parts) == 1:
-        return parts[0]
-    dtype = parts[0].dtype
-    raw = np.dtype((np.void, dtype.itemsize))
-    out: np.ndarray = np.concatenate([p.view(raw) for p in parts]).view(dtype)
-    return out
-
-
-def record_columns(
-    arr: np.ndarray, order: np.ndarray | None = None, block: int = 8192
-) -> dict[str, np.ndarray]:
-    """The fields of a structured array (its rows taken in ``order``, if given) as contiguous
-    columns.
-
-    The aligned sample dtypes keep every field in its own 8-byte slot; their rows are
-    transposed in one pass over the records (~4x faster than copying the fields one by one,
-    which reads every record once per field; with ``order``, one compiled gather instead of a
-    copy of the records and then the transposition). Other dtypes: field by field.
-    """
-    dtype = arr.dtype
-    names = dtype.names or ()
-    fields: dict[str, Any] = dict(dtype.fields or {})
-    slots = dtype.itemsize // 8
-    if (
-        sys.byteorder != "little"
-        or dtype.itemsize % 8
-        or any(
-            fields[n][1] % 8 or fields[n][0].itemsize > 8 or fields[n][0].byteorder == ">"
-            for n in names
-        )
-    ):
-        if order is not None:
-            arr = take_rows(arr, order)
-        return {n: np.ascontiguousarray(arr[n]) for n in names}
-    n_rows = len(arr)
-    raw = arr.view(np.uint64).reshape(n_rows, slots)
-    out = np.empty((slots, n_rows), np.uint64)
-    if order is not None:
-        _gather_slots(raw, np.ascontiguousarray(order, np.int64), out)
-    else:
-        for a in range(0, n_rows, block):
-            out[:, a : a + block] = raw[a : a + block].T
-    cols = {}
-    for name in names:
-        ftype, offset = fields[name][0], fields[name][1]
-        slot = out[offset // 8]
-        if ftype.itemsize == 8:
-            cols[name] = slot.view(ftype)
-        else:  # little-endian: the value is the slot's leading bytes
-            cols[name] = np.ascontiguousarray(slot.view(ftype)[:: 8 // ftype.itemsize])
-    return cols
-
-
-@kernel
-def _gather_slots(raw: np.ndarray, order: np.ndarray, out: np.ndarray) -> None:
-    """``out[:, i] = raw[order[i]]``: rows of 8-byte slots gathered into columns."""
-    slots = raw.shape[1]
-    for i in range(len(order)):
-        src = order[i]
-        for j in range(slots):
-            out[j, i] = raw[src, j]
-
-
-def with_obstacle_fields(samples: np.ndarray) -> np.ndarray:
-    """``samples`` (BASE_DTYPE) as SAMPLE_DTYPE rows with the obstacle fields blank."""
-    out = np.empty(len(samples), SAMPLE_DTYPE)
-    blank = blank_sample(SAMPLE_DTYPE)
-    if samples.dtype != BASE_DTYPE:
-        out[...] = blank
-        for name in samples.dtype.names or ():
-            out[name] = samples[name]
-        return out
-    # BASE_DTYPE is SAMPLE_DTYPE's leading fields at the same offsets: copy the bytes, and the
-    # blank record's bytes after them (one pass each; field by field is ~10x slower)
-    size = BASE_DTYPE.itemsize
-    raw_out = out.view(np.uint8).reshape(len(out), SAMPLE_DTYPE.itemsize)
-    raw_out[:, :size] = samples.view(np.uint8).reshape(len(samples), size)
-    raw_out[:, size:] = np.frombuffer(blank.tobytes(), np.uint8)[size:]
-    return out
 
 
 @kernel
@@ -228,14 +74,14 @@ def _resample_kernel(
     rows: tuple[np.ndarray, ...],
     grid: tuple[float, float, int, bool],
     state: tuple[np.ndarray, ...],
-    out: np.ndarray,
+    out: tuple[np.ndarray, ...],
 ) -> int:
     """Rows (time-ordered, ``t`` relative to the origin) taken in order, each against its agent's
-    carried observation; writes the samples' pushed fields into ``out`` (of the length
-    :func:`_count_samples` gave) sorted by (code, k) and returns the number of isolated
-    observations. Updates the per-agent state arrays in place. Rows are read sequentially and
-    the samples put in agent order by a counting sort at the end (visiting the rows agent by
-    agent instead is ~3x slower: strided reads).
+    carried observation; writes the samples into the columns ``out`` (code, k, seg, x, y, vx,
+    vy; of the length :func:`_count_samples` gave) sorted by (code, k) and returns the number
+    of isolated observations. Updates the per-agent state arrays in place. Rows are read
+    sequentially and the samples put in agent order by a counting sort at the end (visiting
+    the rows agent by agent instead is ~3x slower: strided reads).
 
     ``rows``: code, t, x, y, vx, vy; ``grid``: dt, the gap bound, max_segment, hold; ``state``:
     the :class:`Resampler`'s per-agent arrays in :meth:`Resampler.state` order. Returns the
@@ -255,7 +101,8 @@ def _resample_kernel(
         slope,
         gap_obs,
     ) = state
-    total = len(out)
+    out_code, out_k, out_seg, out_x, out_y, out_vx, out_vy = out
+    total = len(out_code)
     o_code = np.empty(total, np.int32)
     o_k = np.empty(total, np.int64)
     o_seg = np.empty(total, np.int32)
@@ -331,9 +178,8 @@ def _resample_kernel(
     for j in range(n):
         d = start_of[o_code[j]]
         start_of[o_code[j]] = d + 1
-        rec = out[d]
-        rec.code, rec.k, rec.seg = o_code[j], o_k[j], o_seg[j]
-        rec.x, rec.y, rec.vx, rec.vy = o_v[j, 0], o_v[j, 1], o_v[j, 2], o_v[j, 3]
+        out_code[d], out_k[d], out_seg[d] = o_code[j], o_k[j], o_seg[j]
+        out_x[d], out_y[d], out_vx[d], out_vy[d] = o_v[j, 0], o_v[j, 1], o_v[j, 2], o_v[j, 3]
     return isolated
 
 
@@ -347,15 +193,12 @@ class Resampler:
         max_segment: int,
         n_agents: int = 0,
         *,
-        obstacles: bool = True,
         mode: str = "hold",
     ) -> None:
         if mode not in RESAMPLE_MODES:
             raise ValueError(f"resample mode {mode!r}: one of {', '.join(RESAMPLE_MODES)}")
         self.mode = mode
         self.dt = float(dt)
-        self.dtype = SAMPLE_DTYPE if obstacles else BASE_DTYPE
-        self._blank = blank_sample(self.dtype)
         self.origin: float | None = None  # grid origin: the first time stamp pushed
         self.max_gap = float(max_gap)
         self.max_segment = int(max_segment)
@@ -420,13 +263,11 @@ class Resampler:
         y: np.ndarray,
         vx: np.ndarray,
         vy: np.ndarray,
-    ) -> np.ndarray:
-        """Add one chunk of raw states (time-ordered, whole time steps); return new samples.
-
-        Samples come sorted by (code, k); only the cross-agent fields are left unset.
-        """
+    ) -> Samples:
+        """Add one chunk of raw states (time-ordered, whole time steps); return the new
+        samples (the base fields), sorted by (code, k)."""
         if len(code) == 0:
-            return np.empty(0, self.dtype)
+            return Samples.empty()
         if self.origin is None:
             self.origin = float(t[0])
         self._grow(int(code.max()) + 1)
@@ -438,12 +279,10 @@ class Resampler:
         total = _count_samples(
             code, t, (self.dt, gap, hold), self.has_carry, self.last_t, self.carry_start
         )
-        out = np.empty(total, self.dtype)
-        if self.dtype != BASE_DTYPE:  # the fields push does not set start blank
-            out[...] = self._blank
+        out = Samples.empty(total)
         rows = (code, t, *(np.ascontiguousarray(c, f8) for c in (x, y, vx, vy)))
         grid = (self.dt, gap, self.max_segment, hold)
-        self.isolated += _resample_kernel(rows, grid, self.state(), out)
+        self.isolated += _resample_kernel(rows, grid, self.state(), tuple(out.values()))
         return out
 
     def open_segment(self, codes: np.ndarray, t_read: float) -> np.ndarray:

@@ -14,7 +14,8 @@ import pyarrow as pa
 from hsitool.features.goals import GoalSet, OnlineState, hindsight_goals_segments, online_goals
 from hsitool.features.kinematics import goal_terms, median_filter
 from hsitool.features.params import FeatureParams
-from hsitool.features.resample import Resampler, record_columns
+from hsitool.features.resample import Resampler
+from hsitool.features.samples import Samples
 from hsitool.features.store import (
     BASE_SCHEMA,
     FEATURES_SUBDIR,
@@ -50,7 +51,7 @@ PARQUET_OPTIONS: dict[str, Any] = {
 
 
 class SegmentWriter:
-    """Turns closed segments (SAMPLE_DTYPE rows) into features rows and Parquet part files.
+    """Turns closed segments (:class:`Samples`) into features rows and Parquet part files.
 
     Segments are finished many at once (vectorised, goals compiled); finished rows collect in
     memory and go to ``part-<n>.parquet`` once ``file_rows`` are waiting (and at :meth:`close`),
@@ -126,8 +127,8 @@ class SegmentWriter:
         return out
 
     def table(self, arr: Mapping[str, np.ndarray]) -> pa.Table:
-        """Features of closed segments: ``arr`` (the sample fields as columns) sorted by
-        (code, seg, k), whole segments."""
+        """Features of closed segments: ``arr`` (the sample fields) sorted by (code, seg, k),
+        whole segments."""
         p = self.params
         n = len(arr["code"])
         code = arr["code"]
@@ -161,7 +162,7 @@ class SegmentWriter:
             "t": (self.resampler.origin or 0.0) + arr["k"].astype(np.float64) * self.dt,
             "agent_id": coded(code, ids),
             "kind": coded(kind_of[code], kinds),
-            "segment": arr["seg"].astype(np.int32),
+            "segment": arr["seg"].astype(np.int32, copy=False),
             "goal_id": goal_col,
             "goal_x": gx,
             "goal_y": gy,
@@ -211,16 +212,20 @@ class SegmentWriter:
         self._written = _mark(self._written, code)
         return pa.table({f.name: cols[f.name] for f in self.schema}, schema=self.write_schema)
 
-    def add(self, arr: np.ndarray) -> None:
-        """Finish closed segments (SAMPLE_DTYPE rows, whole segments, any order) and queue
+    def add(self, parts: list[Samples]) -> None:
+        """Finish closed segments (whole segments, in any order over the parts) and queue
         their rows."""
-        if len(arr) == 0:
+        parts = [p for p in parts if len(p)]
+        if not parts:
             return
-        # (code, k) order is (code, seg, k) order: segments are consecutive in time per agent;
-        # the fields become contiguous columns on the way (faster to compute with)
-        key = arr["code"].astype(np.int64) << 40 | arr["k"]
-        order = None if np.all(key[1:] > key[:-1]) else np.argsort(key, kind="stable")
-        table = self.table(record_columns(arr, order))
+        # (code, k) order is (code, seg, k) order: segments are consecutive in time per agent
+        key = np.concatenate([p["code"].astype(np.int64) << 40 | p["k"] for p in parts])
+        if np.all(key[1:] > key[:-1]):
+            arr: Mapping[str, np.ndarray] = Samples.concat(parts)
+        else:  # each column joined and put in order (one column's temporaries at a time)
+            order = np.argsort(key, kind="stable")
+            arr = {name: np.concatenate([p[name] for p in parts])[order] for name in parts[0]}
+        table = self.table(arr)
         self.rows += table.num_rows
         self.kept += int(np.count_nonzero(table.column("kept").to_numpy(zero_copy_only=False)))
         self._pending.append(table)

@@ -22,13 +22,8 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
-from hsitool.features.resample import (
-    SAMPLE_DTYPE,
-    Resampler,
-    concat_rows,
-    take_rows,
-    with_obstacle_fields,
-)
+from hsitool.features.resample import Resampler
+from hsitool.features.samples import Samples
 from hsitool.features.segment import SegmentWriter
 
 if TYPE_CHECKING:
@@ -144,7 +139,7 @@ class FeatureStream:
         writer: SegmentWriter,
         speed_source: str,
         block_seconds: float,
-        cross: Callable[[np.ndarray, np.ndarray], None] | None,
+        cross: Callable[[Samples, np.ndarray], None] | None,
     ) -> None:
         self.agents = agents
         self.resampler = resampler
@@ -153,7 +148,7 @@ class FeatureStream:
         self.block = float(block_seconds)
         self.cross = cross
         self.seen = np.zeros(0, bool)
-        self.pool = np.empty(0, resampler.dtype)
+        self.pool = Samples.empty()
         self.waiting: list[_Waiting] = []
         self.raw: list[dict[str, np.ndarray]] = []
         self.block_id: int | None = None
@@ -215,7 +210,7 @@ class FeatureStream:
             self._process_block()
         self.resampler.finish()
         self._finalise(self.pool)
-        self.pool = np.empty(0, self.resampler.dtype)
+        self.pool = Samples.empty()
         self._flush(math.inf, everything=True)
         self.finished = True
 
@@ -267,26 +262,34 @@ class FeatureStream:
             self._finalise(samples)
             self._flush(t_read)
             return
-        pool = concat_rows([self.pool, samples]) if len(self.pool) else samples
         rel = t_read - (self.resampler.origin or 0.0)
         k_final = math.floor((rel - self.resampler.max_gap) / self.resampler.dt - 1e-6)
-        is_final = pool["k"] <= k_final
-        if is_final.any():
-            self._finalise(take_rows(pool, is_final))
-            pool = take_rows(pool, ~is_final)
-        self.pool = pool
+        final: list[Samples] = []
+        pool: list[Samples] = []
+        for part in (self.pool, samples):  # each split by whether its step is final
+            is_final = part["k"] <= k_final
+            n_final = int(np.count_nonzero(is_final))
+            if n_final == len(part):
+                final.append(part)
+            elif n_final == 0:
+                pool.append(part)
+            else:
+                final.append(part.take(is_final))
+                pool.append(part.take(~is_final))
+        if final:
+            self._finalise(Samples.concat(final))
+        self.pool = Samples.concat(pool) if pool else Samples.empty()
         self._flush(t_read)
 
-    def _finalise(self, final: np.ndarray) -> None:
+    def _finalise(self, final: Samples) -> None:
         if len(final) == 0:
             return
         if self.cross is not None:
-            if final.dtype != SAMPLE_DTYPE:
-                final = with_obstacle_fields(final)
+            final = final.with_obstacles()
             self.cross(final, self.agents.eligible)
         keep = self.agents.selected[final["code"]]
         if not keep.all():
-            final = take_rows(final, keep)
+            final = final.take(keep)
         if len(final):
             self.waiting.append(_Waiting(final))
 
@@ -303,7 +306,7 @@ class FeatureStream:
             limit = np.where(open_seg >= 0, open_seg, _BIG)
             if len(self.pool):
                 np.minimum.at(limit, self.pool["code"], self.pool["seg"].astype(np.int64))
-        done: list[np.ndarray] = []
+        done: list[Samples] = []
         still: list[_Waiting] = []
         for w in self.waiting:
             closed = w.seg < limit[w.code]
@@ -314,9 +317,9 @@ class FeatureStream:
                 still.append(w)
                 continue
             if n_closed == w.n_alive:
-                done.append(w.arr if w.alive is None else take_rows(w.arr, closed))
+                done.append(w.arr if w.alive is None else w.arr.take(closed))
                 continue
-            done.append(take_rows(w.arr, closed))
+            done.append(w.arr.take(closed))
             w.alive = ~closed if w.alive is None else w.alive & ~closed
             w.n_alive -= n_closed
             if 2 * w.n_alive < len(w.arr):
@@ -325,10 +328,10 @@ class FeatureStream:
         if len(still) > 32:
             for w in still:
                 w.compact()
-            still = [_Waiting(concat_rows([w.arr for w in still]))]
+            still = [_Waiting(Samples.concat([w.arr for w in still]))]
         self.waiting = still
         if done:
-            self.writer.add(concat_rows(done))
+            self.writer.add(done)
 
 
 class _Waiting:
@@ -338,7 +341,7 @@ class _Waiting:
 
     __slots__ = ("alive", "arr", "code", "n_alive", "seg")
 
-    def __init__(self, arr: np.ndarray) -> None:
+    def __init__(self, arr: Samples) -> None:
         self.arr = arr
         self.code = arr["code"].astype(np.intp)
         self.seg = arr["seg"].astype(np.int64)
@@ -349,7 +352,7 @@ class _Waiting:
         if self.alive is not None:
             rows = np.flatnonzero(self.alive)
             self.arr, self.code, self.seg = (
-                take_rows(self.arr, rows),
+                self.arr.take(rows),
                 self.code[rows],
                 self.seg[rows],
             )

@@ -88,9 +88,7 @@ class OnlineFeatures:
         self.goals = goal_set
         dt = 1.0 / params.rate
         self.agents = AgentTable(p.agents)
-        self.resampler = Resampler(
-            dt, params.max_gap, p.max_segment, obstacles=False, mode=p.resample
-        )
+        self.resampler = Resampler(dt, params.max_gap, p.max_segment, mode=p.resample)
         self._tmp = tempfile.TemporaryDirectory(prefix="hsitool-online-")
         self.writer = _MemoryWriter(
             Path(self._tmp.name),

@@ -172,7 +172,7 @@ class Scene:
         ``xy`` and velocities ``vel`` (n, 2), speed ``v``, the robots changed from ``t_origin``
         on; every other agent as recorded."""
         from hsitool.features.obstacles import annotate_obstacles
-        from hsitool.features.resample import SAMPLE_DTYPE, blank_sample
+        from hsitool.features.samples import Samples
         from hsitool.features.vo import risk_from_terms
 
         n = len(t)
@@ -194,15 +194,16 @@ class Scene:
             parts_code.append(np.full(len(idx), q, np.int64))
             parts_xy.append(pos[idx])
             parts_v.append(rv[idx])
-        size = sum(len(p) for p in parts_layer)
-        samples = np.empty(size, SAMPLE_DTYPE)
-        samples[...] = blank_sample(SAMPLE_DTYPE)
-        samples["k"] = np.concatenate(parts_layer)
-        samples["code"] = np.concatenate(parts_code)
         both = np.concatenate(parts_xy)
         speed = np.concatenate(parts_v)
-        samples["x"], samples["y"] = both[:, 0], both[:, 1]
-        samples["vx"], samples["vy"] = speed[:, 0], speed[:, 1]
+        samples = Samples.of(
+            k=np.concatenate(parts_layer),
+            code=np.concatenate(parts_code),
+            x=both[:, 0],
+            y=both[:, 1],
+            vx=speed[:, 0],
+            vy=speed[:, 1],
+        )
         annotate_obstacles(
             samples,
             self.eligible,
@@ -212,7 +213,7 @@ class Scene:
             search_range=self.search_range,
             dt=self.dt,
         )
-        own = samples[:n]
+        own = {name: col[:n] for name, col in samples.items()}
         interacting = (own["ob"] >= 0) & (own["ob_dist"] < self.eta0)
         return np.asarray(
             risk_from_terms(self.variant, v, interacting, own["d_op"], own["d_bp"], own["risk_sum"])

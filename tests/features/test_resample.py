@@ -11,7 +11,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hsitool.features.resample import BASE_DTYPE, Resampler
+from hsitool.features.resample import Resampler
+from hsitool.features.samples import BASE_FIELDS
+
+#: the samples' base fields as one record per sample (for sorting and masks in the tests)
+RECORD = np.dtype(list(BASE_FIELDS.items()))
 
 
 def _track(seed: int, n_agents: int = 3, n: int = 60) -> dict[str, np.ndarray]:
@@ -40,7 +44,6 @@ def _run(
         kw.get("dt", 0.1),
         kw.get("max_gap", 1.0),
         int(kw.get("max_segment", 10**6)),
-        obstacles=False,
         mode=mode,
     )
     nan = np.full(len(tr["t"]), np.nan)
@@ -52,7 +55,9 @@ def _run(
             r.push(tr["code"][sl], tr["t"][sl], tr["x"][sl], tr["y"][sl], nan[sl], nan[sl])
         )
     r.finish()
-    out = np.concatenate(parts) if parts else np.empty(0, BASE_DTYPE)
+    out = np.empty(sum(len(p) for p in parts), RECORD)
+    for name in BASE_FIELDS:
+        out[name] = np.concatenate([p[name] for p in parts]) if parts else []
     return np.sort(out, order=("code", "k"))
 
 
@@ -110,7 +115,7 @@ def test_empty_segments_are_counted() -> None:
     t = np.r_[0.0, 0.01, 0.05, 2.0 + 0.1 * np.arange(5)]
     code = np.r_[1, 0, 0, np.zeros(5, np.int64)]
     for mode, first in (("hold", 1), ("interpolate", 0)):
-        r = Resampler(0.1, 1.0, 10**6, obstacles=False, mode=mode)
+        r = Resampler(0.1, 1.0, 10**6, mode=mode)
         nan = np.full(len(t), np.nan)
         out = r.push(code, t, t, t, nan, nan)
         r.finish()
@@ -174,7 +179,7 @@ def test_property_output_does_not_depend_on_chunking(
     one = _run(tr, [], mode=mode)
     many = _run(tr, cuts, mode=mode)
     assert len(one) == len(many)
-    for name in BASE_DTYPE.names or ():  # field by field (the aligned dtype has padding bytes)
+    for name in BASE_FIELDS:
         assert one[name].tobytes() == many[name].tobytes(), name
 
 
@@ -184,45 +189,3 @@ def test_rates_give_the_same_interpolant(dt: float) -> None:
     out = _run(tr, [], dt=dt)
     tk = tr["t"][0] + out["k"] * dt
     np.testing.assert_allclose(out["y"], np.interp(tk, tr["t"], tr["y"]), atol=1e-9)
-
-
-def test_obstacle_fields_are_added_blank_to_base_samples() -> None:
-    from hsitool.features.resample import SAMPLE_DTYPE, blank_sample, with_obstacle_fields
-
-    # the byte copy needs BASE_DTYPE to be SAMPLE_DTYPE's leading fields at the same offsets
-    for name in BASE_DTYPE.names or ():
-        assert BASE_DTYPE.fields[name] == SAMPLE_DTYPE.fields[name]  # type: ignore[index]
-    base = np.zeros(4, BASE_DTYPE)
-    base["code"], base["k"], base["x"], base["vy"] = [3, 1, 2, 0], [7, 8, 9, 10], 0.25, np.nan
-    out = with_obstacle_fields(base)
-    assert out.dtype == SAMPLE_DTYPE
-    for name in BASE_DTYPE.names or ():
-        np.testing.assert_array_equal(out[name], base[name])
-    blank = blank_sample(SAMPLE_DTYPE)
-    for name in set(SAMPLE_DTYPE.names or ()) - set(BASE_DTYPE.names or ()):
-        np.testing.assert_array_equal(out[name], np.full(4, blank[name]))
-
-
-def test_record_columns_equal_the_fields() -> None:
-    from hsitool.features.resample import SAMPLE_DTYPE, record_columns
-
-    rng = np.random.default_rng(3)
-    for dtype in (SAMPLE_DTYPE, BASE_DTYPE, np.dtype([("a", "<i4"), ("b", "<f4")])):
-        arr = np.zeros(20_001, dtype)  # not a multiple of the block
-        for name in dtype.names or ():
-            kind = dtype[name].kind
-            if kind == "f":
-                arr[name] = rng.normal(size=len(arr))
-            elif kind == "b":
-                arr[name] = rng.uniform(size=len(arr)) < 0.5
-            else:
-                arr[name] = rng.integers(-(2**30), 2**30, len(arr))
-        order = rng.permutation(len(arr))
-        for rows, cols in (
-            (arr, record_columns(arr, block=4096)),
-            (arr[order], record_columns(arr, order)),
-        ):
-            assert list(cols) == list(dtype.names or ())
-            for name, col in cols.items():
-                assert col.dtype == dtype[name] and col.flags.c_contiguous
-                np.testing.assert_array_equal(col, rows[name])

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from hsitool.features.samples import Samples
 from hsitool.features.vo import risk_from_terms, vo_cone, vo_triangle
 
 
@@ -94,15 +95,9 @@ def test_risk_formulas() -> None:
     assert sim == pytest.approx([math.exp(4.0), math.e, 2 * math.exp(0.5)])
 
 
-def _samples(rows: list[tuple[int, int, float, float, float, float]]) -> np.ndarray:
-    from hsitool.features.resample import SAMPLE_DTYPE, blank_sample
-
-    out = np.empty(len(rows), SAMPLE_DTYPE)
-    out[...] = blank_sample(SAMPLE_DTYPE)
-    for i, (code, k, x, y, vx, vy) in enumerate(rows):
-        out[i]["code"], out[i]["k"] = code, k
-        out[i]["x"], out[i]["y"], out[i]["vx"], out[i]["vy"] = x, y, vx, vy
-    return out
+def _samples(rows: list[tuple[int, int, float, float, float, float]]) -> Samples:
+    code, k, x, y, vx, vy = (np.array(c) for c in zip(*rows, strict=True))
+    return Samples.of(code=code, k=k, x=x, y=y, vx=vx, vy=vy)
 
 
 def test_closest_obstacle_per_time_step_and_range() -> None:
