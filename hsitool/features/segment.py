@@ -83,12 +83,15 @@ class SegmentWriter:
         self.file_rows = file_rows
         self.schema = feature_schema(params.scenario)
         #: the string columns as dictionaries while writing (see :func:`coded`); the files
-        #: hold plain strings of ``schema`` (no Arrow schema stored: readers get strings)
+        #: hold plain strings of ``schema`` (no Arrow schema stored: readers get strings).
+        #: The numeric and boolean columns come from NumPy and never hold a null (a missing
+        #: value is NaN): they are written as required Parquet columns (no definition levels:
+        #: a quarter of the encoding time of the moving-obstacles files), read back as before
         self.write_schema = pa.schema(
             [
                 pa.field(f.name, pa.dictionary(pa.int32(), f.type), f.nullable)
                 if f.type == pa.string()
-                else f
+                else f.with_nullable(False)
                 for f in self.schema
             ],
             metadata={RUN_ID_KEY: run_id.encode()} if run_id else None,  # ties parts to the run
