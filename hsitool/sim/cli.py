@@ -13,6 +13,36 @@ __all__ = ["register", "simulate_cmd"]
 SimFormat = Literal["thor", "atc", "mcap"]
 FORMATS: tuple[str, ...] = get_args(SimFormat)
 _OLD_NAMES = {"thor-tsv": "thor", "atc-csv": "atc"}  # accepted, not listed
+#: output suffix -> the format it names (and what a file of that format is called)
+SUFFIX_FORMATS = {
+    ".tsv": ("thor", "a THÖR TSV"),
+    ".csv": ("atc", "an ATC CSV"),
+    ".mcap": ("mcap", "an MCAP log"),
+}
+
+
+def output_format(fmt: str | None, out: Path) -> str:
+    """The format ``simulate`` writes: ``fmt`` (old names accepted), else the one the suffix of
+    ``out`` names (.tsv thor, .csv atc, .mcap mcap; another or none: mcap). A suffix naming
+    another format than ``fmt`` is an :class:`~hsitool.errors.OptionError`: a file is never
+    written under a name that says another format."""
+    from hsitool.errors import OptionError
+
+    named = SUFFIX_FORMATS.get(out.suffix.lower())
+    if fmt is None:
+        return named[0] if named else "mcap"
+    fmt = _OLD_NAMES.get(fmt, fmt)
+    if fmt not in FORMATS:
+        raise OptionError("format", f"{fmt!r} is not one of {', '.join(FORMATS)}")
+    if named and named[0] != fmt:
+        what = next(w for f, w in SUFFIX_FORMATS.values() if f == fmt)
+        raise OptionError(
+            "format",
+            f"{fmt} writes {what}, but {out.name} is named like {named[1]}: give -o "
+            f"{out.stem}{next(x for x, (f, _w) in SUFFIX_FORMATS.items() if f == fmt)} or "
+            f"--format {named[0]} (or leave --format out: the suffix tells it)",
+        )
+    return fmt
 
 
 def simulate_cmd(
@@ -21,14 +51,16 @@ def simulate_cmd(
     ],
     out: Annotated[Path, typer.Option("-o", "--out", help="Output file.")],
     fmt: Annotated[
-        str,
+        str | None,
         typer.Option(
             "--format",
             "-f",
             help="thor (a THÖR TSV), atc (an ATC CSV) or mcap: read back with the same "
-            "--format of ingest / pipeline.",
+            "--format of ingest / pipeline. Default: what the -o suffix names (.tsv thor, "
+            ".csv atc, otherwise mcap); a suffix naming another format is refused.",
+            show_default=False,
         ),
-    ] = "mcap",
+    ] = None,
     seed: Annotated[int, typer.Option(help="Random seed (same seed, same bytes).")] = 0,
     n_agents: Annotated[
         int | None, typer.Option("--n-agents", help="Goal-directed walkers (default 3 / 5).")
@@ -54,12 +86,11 @@ def simulate_cmd(
     Raw formats also get the goals beside them as OUT_STEM_goals.csv (id,x,y,radius in m), for
     the converters' --goals. The ground truth is in docs/simulator.md.
 
-    Example: hsitool simulate human-goal --format thor --seed 1 -o run.tsv
+    Example: hsitool simulate human-goal --seed 1 -o run.tsv   (a THÖR TSV, from the suffix)
 
     Example: hsitool simulate moving-obstacles --n-agents 2 --duration 300 --robot-enter 150
     -o r.mcap
     """
-    from hsitool.errors import OptionError
     from hsitool.outputs import file_output, guard
     from hsitool.sim import (
         goals_csv_path,
@@ -70,9 +101,7 @@ def simulate_cmd(
         write_thor_tsv,
     )
 
-    fmt = _OLD_NAMES.get(fmt, fmt)
-    if fmt not in FORMATS:
-        raise OptionError("format", f"{fmt!r} is not one of {', '.join(FORMATS)}")
+    fmt = output_format(fmt, out)
     outs = [file_output(out, {"thor": "thor-tsv", "atc": "atc-csv"}.get(fmt, "mcap"))]
     if fmt != "mcap":
         outs.append(file_output(goals_csv_path(out), "goals-csv"))

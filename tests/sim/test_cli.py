@@ -80,3 +80,28 @@ def test_simulate_help_and_user_error(tmp_path: Path) -> None:
         "'moving-obstacles'. (see: hsitool simulate --help)"
     ]
     assert not (tmp_path / "x.mcap").exists()
+
+
+def test_format_follows_the_suffix_and_a_contradiction_is_refused(tmp_path: Path) -> None:
+    """``-o s.tsv`` without --format is a THÖR TSV (it used to be an MCAP under a .tsv name);
+    --format naming another format than the suffix is one line, exit 2, nothing written."""
+    runner = CliRunner()
+    base = ["simulate", "human-goal", "--n-agents", "2", "--duration", "20"]
+    res = runner.invoke(app, [*base, "-o", str(tmp_path / "s.tsv")])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "s.tsv").read_text().startswith("NO_OF_FRAMES")
+    assert (tmp_path / "s_goals.csv").is_file()
+    res = runner.invoke(app, [*base, "-o", str(tmp_path / "s.csv")])
+    assert res.exit_code == 0 and (tmp_path / "s.csv").read_text().count(",") > 100
+    proc = subprocess.run(
+        [sys.executable, "-m", "hsitool", *base, "--format", "mcap", "-o", str(tmp_path / "m.tsv")],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [
+        "hsitool: error: --format mcap writes an MCAP log, but m.tsv is named like a THÖR TSV: "
+        "give -o m.mcap or --format thor (or leave --format out: the suffix tells it)"
+    ]
+    assert not (tmp_path / "m.tsv").exists() and not (tmp_path / "m_goals.csv").exists()
