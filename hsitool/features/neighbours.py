@@ -36,6 +36,8 @@ def _nearest_kernel(
 ) -> None:
     n_steps = len(starts) - 1
     cand = np.empty(len(x), np.int64)
+    m_idx, m_code = np.empty(len(x), np.int64), np.empty(len(x), np.int64)
+    m_x, m_y = np.empty(len(x)), np.empty(len(x))
     for s in range(n_steps):
         a, b = starts[s], starts[s + 1]
         ne = 0
@@ -84,10 +86,13 @@ def _nearest_kernel(
             count[cell[c] + 1] += 1
         for q in range(nx * ny):
             count[q + 1] += count[q]
+        # the members' index, code and position in cell order (row-major: the cells of a grid
+        # row are contiguous, so a ring's top and bottom rows are one range each)
         fill = count[:-1].copy()
-        members = np.empty(ne, np.int64)
         for c in range(ne):
-            members[fill[cell[c]]] = cand[c]
+            m = fill[cell[c]]
+            j = cand[c]
+            m_idx[m], m_code[m], m_x[m], m_y[m] = j, code[j], x[j], y[j]
             fill[cell[c]] += 1
         max_ring = int(r_max / side) + 2
         for i in range(a, b):
@@ -97,33 +102,36 @@ def _nearest_kernel(
             oy = max(y0 - qy, 0.0, qy - y1)
             if ox * ox + oy * oy > r2:
                 continue
-            cx = int(np.floor((qx - x0) / side))
-            cy = int(np.floor((qy - y0) / side))
-            best, bj = np.inf, -1
+            fx, fy = (qx - x0) / side, (qy - y0) / side
+            cx, cy = int(np.floor(fx)), int(np.floor(fy))
+            # every cell outside ring r is at least r * side + edge away (edge: from the query
+            # to its own cell's sides)
+            edge = max(min(fx - cx, cx + 1 - fx, fy - cy, cy + 1 - fy), 0.0) * side
+            best, bj, bc = np.inf, -1, 0
             for r in range(max_ring + 1):
                 lo_x, hi_x = max(cx - r, 0), min(cx + r, nx - 1)
                 lo_y, hi_y = max(cy - r, 0), min(cy + r, ny - 1)
                 for gy in range(lo_y, hi_y + 1):
-                    edge_y = gy == cy - r or gy == cy + r
-                    gx = lo_x
-                    while gx <= hi_x:
-                        if not edge_y and gx != cx - r and gx != cx + r:
-                            # inside the ring's interior: jump to its right edge
-                            gx = cx + r if cx + r <= hi_x else hi_x + 1
-                            continue
-                        q = gy * nx + gx
-                        for m in range(count[q], count[q + 1]):
-                            j = members[m]
+                    # a whole row of the ring is one range of members; other rows have its two
+                    # side cells
+                    whole = gy == cy - r or gy == cy + r
+                    for part in range(1 if whole else 2):
+                        if whole:
+                            gx0, gx1 = lo_x, hi_x
+                        else:
+                            gx0 = gx1 = cx - r if part == 0 else cx + r
+                            if gx0 < lo_x or gx0 > hi_x:
+                                continue
+                        for m in range(count[gy * nx + gx0], count[gy * nx + gx1 + 1]):
+                            j = m_idx[m]
                             if j == i:
                                 continue
-                            dx, dy = x[j] - qx, y[j] - qy
+                            dx, dy = m_x[m] - qx, m_y[m] - qy
                             d2 = dx * dx + dy * dy
-                            if d2 < best or (d2 == best and code[j] < code[bj]):
-                                best, bj = d2, j
-                        gx += 1
-                # every cell of ring r + 1 is at least r * side away
-                reach = r * side
-                if best <= reach * reach or reach > r_max:
+                            if d2 < best or (d2 == best and m_code[m] < bc):
+                                best, bj, bc = d2, j, m_code[m]
+                reach = r * side + edge
+                if best <= reach * reach or r * side > r_max:
                     break
             if bj >= 0 and best <= r2:
                 other[i], dist[i] = bj, np.sqrt(best)
