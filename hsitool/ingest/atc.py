@@ -9,7 +9,6 @@ streamed in bounded blocks. Velocity becomes ``vx, vy = v cos(motion), v sin(mot
 from __future__ import annotations
 
 import re
-from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -17,16 +16,13 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 from hsitool.errors import IngestError
-from hsitool.ingest.common import (
-    ConvertContext,
-    RowAccounting,
-    namespaced_ids,
-    require_rows,
-)
-from hsitool.ingest.textio import check_on_bad
-from hsitool.ingest.writer import SourceInfo, TrackWriter, WriteSummary
+from hsitool.ingest.common import ConvertContext, namespaced_ids
+from hsitool.ingest.params import AtcIngest
+from hsitool.ingest.textio import Block
+from hsitool.ingest.textloop import Layout, RowPolicy, TextAdapter, convert_text
+from hsitool.ingest.writer import SourceInfo, WriteSummary
 
-__all__ = ["ATC_COLUMNS", "atc_run_name", "convert_atc"]
+__all__ = ["ATC_COLUMNS", "AtcAdapter", "atc_run_name", "convert_atc"]
 
 ATC_COLUMNS = ("time", "person_id", "x", "y", "z", "velocity", "motion_angle", "facing_angle")
 _VALUES = ("x", "y", "z", "velocity", "motion_angle", "facing_angle")
@@ -41,56 +37,54 @@ def atc_run_name(path: Path) -> str:
     return m.group(1) if m else path.stem
 
 
-def convert_atc(
-    src: Path,
-    out: Path,
-    ctx: ConvertContext,
-    *,
-    dataset: str = "atc",
-    run: str | None = None,
-    robots: Sequence[int | str] = (),
-) -> WriteSummary:
+def convert_atc(src: Path, out: Path, ctx: ConvertContext, params: AtcIngest) -> WriteSummary:
     """Stream an ATC day file into an MCAP log at ``out``.
 
-    ATC has no agent kinds: every person id is a human except those listed in ``robots``.
+    ATC has no agent kinds: every person id is a human except those listed in ``params.robots``.
     """
-    run = run or atc_run_name(src)
-    try:
-        robot_ids = pa.array(sorted({int(r) for r in robots}), pa.int64())
-    except ValueError as err:
-        raise IngestError(f"robot ids must be ATC person ids (integers): {list(robots)}") from err
-    source = SourceInfo(
-        dataset=dataset,
-        source_file=src.name,
-        converter="atc",
-        run=run,
-        frame_rate_hz=None,
-        conversions="; ".join(
-            [
-                "x, y, z: mm -> m (x 0.001)",
-                "velocity: mm/s -> m/s; vx, vy = v cos(motion_angle), v sin(motion_angle)",
-                "heading = facing_angle (rad)",
-                f"agent_id = {dataset}/{run}/<person id>",
-                f"kind = robot for person ids {robot_ids.to_pylist()}, else human",
-                *ctx.conversions,
-            ]
-        ),
-        extra={"time": "unix seconds (UTC)"},
-    )
-    check_on_bad(ctx.on_bad)
-    with TrackWriter(out, source, goals=ctx.goals, on_bad=ctx.on_bad) as writer:
-        rows = RowAccounting(writer, ctx)
-        for block in rows.blocks(
-            src, names=ATC_COLUMNS, types=_TYPES, include=ATC_COLUMNS, delimiter=","
-        ):
-            table = rows.drop_nulls(block, list(ATC_COLUMNS))
-            t = table.column("time").to_numpy()
-            table, t = rows.in_range(block, table, t, "time", _VALUES)
-            table, _ = rows.time_ordered(block, table, t, "time")
-            rows.flush(block)
-            writer.write_batch(_to_tracks(table, dataset, run, robot_ids))
-        require_rows(writer, src, 1, "empty file: no data rows")
-    return writer.summary
+    return convert_text(src, out, ctx, params, AtcAdapter(src, ctx, params))
+
+
+class AtcAdapter(TextAdapter):
+    """ATC's 8 headerless columns, every one required; times in unix seconds."""
+
+    layout = Layout(names=ATC_COLUMNS, types=_TYPES, include=ATC_COLUMNS, delimiter=",")
+    policy = RowPolicy(required=ATC_COLUMNS, time="time", values=_VALUES)
+    empty = "empty file: no data rows"
+
+    def __init__(self, src: Path, ctx: ConvertContext, params: AtcIngest) -> None:
+        self.dataset, self.run = params.dataset, params.run or atc_run_name(src)
+        try:
+            self.robots = pa.array(sorted({int(r) for r in params.robots}), pa.int64())
+        except ValueError as err:
+            raise IngestError(
+                f"robot ids must be ATC person ids (integers): {list(params.robots)}"
+            ) from err
+        self.source = SourceInfo(
+            dataset=self.dataset,
+            source_file=src.name,
+            converter="atc",
+            run=self.run,
+            frame_rate_hz=None,
+            conversions="; ".join(
+                [
+                    "x, y, z: mm -> m (x 0.001)",
+                    "velocity: mm/s -> m/s; vx, vy = v cos(motion_angle), v sin(motion_angle)",
+                    "heading = facing_angle (rad)",
+                    f"agent_id = {self.dataset}/{self.run}/<person id>",
+                    f"kind = robot for person ids {self.robots.to_pylist()}, else human",
+                    *ctx.conversions,
+                ]
+            ),
+            extra={"time": "unix seconds (UTC)"},
+        )
+
+    def times(self, table: pa.Table) -> np.ndarray:
+        t: np.ndarray = table.column("time").to_numpy()
+        return t
+
+    def to_tracks(self, block: Block, table: pa.Table, t: np.ndarray) -> pa.RecordBatch:
+        return _to_tracks(table, self.dataset, self.run, self.robots)
 
 
 def _to_tracks(table: pa.Table, dataset: str, run: str, robots: pa.Array) -> pa.RecordBatch:

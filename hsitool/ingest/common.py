@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import re
 from collections import Counter
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pyarrow as pa
@@ -15,7 +14,7 @@ import pyarrow.compute as pc
 
 from hsitool.errors import InputError
 from hsitool.ingest.schema import MAX_TIME_S
-from hsitool.ingest.textio import DEFAULT_BLOCK_BYTES, Block, iter_blocks, time_order_mask
+from hsitool.ingest.textio import Block
 from hsitool.ingest.writer import TrackWriter
 
 __all__ = [
@@ -23,7 +22,6 @@ __all__ = [
     "Advance",
     "AgentIds",
     "ConvertContext",
-    "RowAccounting",
     "body_ids",
     "check_values",
     "column_stack",
@@ -35,7 +33,6 @@ __all__ = [
     "read_header_lines",
     "require_rows",
     "unit_scale",
-    "write_body_states",
 ]
 
 #: Control characters (C0, DEL, C1): never part of an agent name.
@@ -49,11 +46,10 @@ Advance = Callable[[int], None]
 
 @dataclass
 class ConvertContext:
-    """What every converter receives besides its own options."""
+    """What :func:`~hsitool.ingest.convert.convert` derives for a converter besides its
+    parameter object: the goal set loaded, the progress callback, the goals' conversion note."""
 
     goals: pa.Table | None = None
-    on_bad: str = "error"
-    block_bytes: int = DEFAULT_BLOCK_BYTES
     advance: Advance | None = None
     conversions: list[str] = field(default_factory=list)
 
@@ -291,111 +287,6 @@ def check_values(
     return keep
 
 
-@dataclass
-class RowAccounting:
-    """Row accounting of one streamed text file, shared by the text converters.
-
-    Each block's rows are counted as read (``per_line`` candidate states per line: the bodies of
-    a frame in THÖR / THÖR-MAGNI), rows with nulls or going back in time are dropped (or raise,
-    with ``on_bad="error"``) and counted by reason in ``bad`` until :meth:`flush`.
-    """
-
-    writer: TrackWriter
-    ctx: ConvertContext
-    per_line: int = 1
-    last_t: float | None = None
-    bad: Counter[str] = field(default_factory=Counter)
-
-    def blocks(
-        self,
-        src: Path,
-        *,
-        names: Sequence[str],
-        types: dict[str, pa.DataType],
-        include: Sequence[str],
-        delimiter: str,
-        start_offset: int = 0,
-        first_line: int = 1,
-        **options: Any,
-    ) -> Iterator[Block]:
-        """The non-empty blocks of ``src`` (see ``iter_blocks``), skipped lines accounted."""
-        blocks = iter_blocks(
-            src,
-            names=names,
-            types=types,
-            include=include,
-            delimiter=delimiter,
-            start_offset=start_offset,
-            first_line=first_line,
-            on_bad=self.ctx.on_bad,
-            block_bytes=self.ctx.block_bytes,
-            advance=self.ctx.advance,
-            **options,
-        )
-        for block in blocks:
-            # lines the block reader skipped: read and dropped, ``per_line`` states each
-            for reason, n in block.bad.items():
-                self.writer.count_read(n * self.per_line)
-                self.writer.count_dropped(reason, n * self.per_line)
-            block.bad.clear()
-            if block.table.num_rows:
-                yield block
-
-    def drop_nulls(self, block: Block, columns: list[str]) -> pa.Table:
-        """The block's table without rows that have a null in ``columns`` (see drop_null_rows)."""
-        return drop_null_rows(block, block.table, columns, self.ctx.on_bad, self.bad)
-
-    def in_range(
-        self,
-        block: Block,
-        table: pa.Table,
-        t: np.ndarray,
-        field_name: str,
-        coords: Sequence[str],
-        *,
-        nan_ok: Sequence[str] = (),
-        scale_hint: str = "",
-    ) -> tuple[pa.Table, np.ndarray]:
-        """``table`` and ``t`` without rows of bad times or coordinates (see check_values)."""
-        keep = check_values(
-            block.path,
-            t,
-            {c: table.column(c).to_numpy(zero_copy_only=False) for c in coords},
-            time_field=field_name,
-            on_bad=self.ctx.on_bad,
-            bad=self.bad,
-            line_of=block.line_of_row,
-            nan_ok=nan_ok,
-            scale_hint=scale_hint,
-        )
-        if keep is None:
-            return table, t
-        return table.filter(pa.array(keep)), t[keep]
-
-    def time_ordered(
-        self, block: Block, table: pa.Table, t: np.ndarray, field_name: str, hint: str = ""
-    ) -> tuple[pa.Table, np.ndarray]:
-        """``table`` and its times ``t`` without the rows earlier than the latest time seen.
-
-        ``hint`` replaces the error's default way out (``--on-bad skip``) when given.
-        """
-        extra = {"hint": hint} if hint else {}
-        keep, self.last_t = time_order_mask(
-            block, t, self.last_t, self.ctx.on_bad, field_name, **extra
-        )
-        if keep is None:
-            return table, t
-        self.bad["time_goes_back"] += int((~keep).sum())
-        return table.filter(pa.array(keep)), t[keep]
-
-    def flush(self, block: Block) -> None:
-        """Count the block's rows as read and the rows dropped from it by reason."""
-        self.writer.count_read(block.table.num_rows * self.per_line)
-        for reason, n in self.bad.items():
-            self.writer.count_dropped(reason, n * self.per_line)
-        self.bad.clear()
-
-
 def require_rows(writer: TrackWriter, src: Path, line: int | None, empty: str) -> None:
     """A conversion that keeps no row is an error: ``empty`` when nothing was read, else the
     drop reasons (``--on-bad skip`` that dropped every row must not give an empty log)."""
@@ -411,35 +302,3 @@ def require_rows(writer: TrackWriter, src: Path, line: int | None, empty: str) -
 def column_stack(table: pa.Table, names: Sequence[str]) -> np.ndarray:
     """The float columns ``names`` of ``table`` side by side: shape (rows, len(names))."""
     return np.stack([table.column(n).to_numpy(zero_copy_only=False) for n in names], axis=-1)
-
-
-def write_body_states(
-    writer: TrackWriter,
-    t: np.ndarray,
-    pos: np.ndarray,
-    valid: np.ndarray,
-    ids: pa.Array,
-    kinds: pa.Array,
-    *,
-    lost: str,
-) -> None:
-    """Write frame-major states: ``pos`` (frames, bodies, 3) in metres where ``valid``.
-
-    The invalid (frame, body) states are counted as dropped for the reason ``lost``.
-    """
-    writer.count_dropped(lost, int((~valid).sum()))
-    frame_idx, body_idx = np.nonzero(valid)
-    take = pa.array(body_idx)
-    p = pos[frame_idx, body_idx]
-    writer.write_batch(
-        pa.RecordBatch.from_pydict(
-            {
-                "t": pa.array(t[frame_idx]),
-                "agent_id": ids.take(take),
-                "kind": kinds.take(take),
-                "x": pa.array(p[:, 0]),
-                "y": pa.array(p[:, 1]),
-                "z": pa.array(p[:, 2]),
-            }
-        )
-    )

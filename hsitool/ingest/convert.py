@@ -32,19 +32,19 @@ __all__ = ["CONVERTERS", "FORMATS", "convert", "input_bytes"]
 def _thor(src: Path, out: Path, ctx: ConvertContext, p: ThorIngest) -> WriteSummary:
     from hsitool.ingest.thor import convert_thor
 
-    return convert_thor(src, out, ctx, keep_bodies=p.keep_bodies, dataset=p.dataset, run=p.run)
+    return convert_thor(src, out, ctx, p)
 
 
 def _magni(src: Path, out: Path, ctx: ConvertContext, p: MagniIngest) -> WriteSummary:
     from hsitool.ingest.magni import convert_magni
 
-    return convert_magni(src, out, ctx, dataset=p.dataset, run=p.run)
+    return convert_magni(src, out, ctx, p)
 
 
 def _atc(src: Path, out: Path, ctx: ConvertContext, p: AtcIngest) -> WriteSummary:
     from hsitool.ingest.atc import convert_atc
 
-    return convert_atc(src, out, ctx, dataset=p.dataset, run=p.run, robots=p.robots)
+    return convert_atc(src, out, ctx, p)
 
 
 def _csv(src: Path, out: Path, ctx: ConvertContext, p: CsvIngest) -> WriteSummary:
@@ -56,17 +56,7 @@ def _csv(src: Path, out: Path, ctx: ConvertContext, p: CsvIngest) -> WriteSummar
 def _ros(src: Path, out: Path, ctx: ConvertContext, p: RosIngest) -> WriteSummary:
     from hsitool.ingest.ros import convert_ros
 
-    return convert_ros(
-        src,
-        out,
-        ctx,
-        dataset=p.dataset,
-        run=p.run,
-        people_topics=p.people_topics,
-        robot_topic=p.robot_topic,
-        robot_frame=p.robot_frame,
-        fixed_frame=p.fixed_frame,
-    )
+    return convert_ros(src, out, ctx, p)
 
 
 #: The converter of every :class:`~hsitool.ingest.params.Format` but ``mcap`` (already a log),
@@ -133,7 +123,7 @@ def convert(
     if goals_path is not None:
         check_text_input(goals_path)
     guard([file_output(out, "mcap")], [src, goals_path], force=force)
-    ctx = ConvertContext(on_bad=params.on_bad, block_bytes=params.block_bytes)
+    ctx = ConvertContext()
     if params.goals is not None:
         ctx.goals = load_goals(
             params.goals,

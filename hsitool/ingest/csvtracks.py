@@ -15,59 +15,41 @@ order (rows going back are an error, or dropped and counted with ``on_bad="skip"
 from __future__ import annotations
 
 import logging
-import math
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
-from hsitool.errors import IngestError, InputError
+from hsitool.errors import InputError
 from hsitool.ingest.common import (
     AgentIds,
     ConvertContext,
-    RowAccounting,
     kind_from_role,
     read_header_lines,
-    require_rows,
     unit_scale,
 )
 from hsitool.ingest.params import CsvIngest
-from hsitool.ingest.sortspill import ExternalSorter
-from hsitool.ingest.textio import WHITESPACE, Block, all_numbers, check_on_bad, time_order_mask
-from hsitool.ingest.writer import SourceInfo, TrackWriter, WriteSummary
+from hsitool.ingest.textio import WHITESPACE, Block, all_numbers
+from hsitool.ingest.textloop import (
+    Layout,
+    NotInTimeOrder,
+    Order,
+    RowPolicy,
+    TextAdapter,
+    convert_text,
+)
+from hsitool.ingest.writer import SourceInfo, WriteSummary
 
-__all__ = ["CsvColumns", "convert_csv"]
+__all__ = ["CsvAdapter", "convert_csv"]
 
 log = logging.getLogger(__name__)
-
-
-class _NotInTimeOrder(Exception):
-    """The first pass of ``sort=None`` met a row going back in time (message: where)."""
 
 
 _NUMERIC_ID = r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$"
 _OPTIONAL = ("z", "vx", "vy", "heading", "speed", "direction")
 #: Radians per unit of a direction-of-motion column.
 DIRECTION_UNITS = {"rad": 1.0, "deg": float(np.pi / 180.0)}
-
-
-@dataclass(frozen=True)
-class CsvColumns:
-    """Column specs: a name or a 0-based index (as text or int); optional ones may be None."""
-
-    time: str | int
-    id: str | int
-    x: str | int
-    y: str | int
-    z: str | int | None = None
-    vx: str | int | None = None
-    vy: str | int | None = None
-    heading: str | int | None = None
-    kind: str | int | None = None
-    speed: str | int | None = None
-    direction: str | int | None = None
 
 
 def _sep(sep: str) -> str:
@@ -140,171 +122,139 @@ def convert_csv(src: Path, out: Path, ctx: ConvertContext, params: CsvIngest) ->
     derived datasets) give vx = speed cos(direction), vy = speed sin(direction); speed in
     ``units`` per second, direction in ``direction_units`` (``rad`` or ``deg``), world frame.
     """
-    columns = CsvColumns(
-        str(params.time),  # required: CsvIngest checks they are given
-        str(params.id),
-        str(params.x),
-        str(params.y),
-        params.z,
-        params.vx,
-        params.vy,
-        params.heading,
-        params.kind_col,
-        params.speed,
-        params.direction,
-    )
     if params.sort is not None:
-        return _convert(src, out, ctx, params, columns, sort=params.sort, auto=False)
+        order: Order = "sort" if params.sort else "check"
+        return convert_text(src, out, ctx, params, CsvAdapter(src, ctx, params, order))
     try:
-        return _convert(src, out, ctx, params, columns, sort=False, auto=True)
-    except _NotInTimeOrder as err:
+        return convert_text(src, out, ctx, params, CsvAdapter(src, ctx, params, "detect"))
+    except NotInTimeOrder as err:
         log.info(
             "%s: rows are not in time order (%s): sorting them (bounded-memory external sort; "
             "--sort skips this first pass)",
             src,
             err,
         )
-    return _convert(src, out, ctx, params, columns, sort=True, auto=False)
+    return convert_text(src, out, ctx, params, CsvAdapter(src, ctx, params, "sort"))
 
 
-def _convert(
-    src: Path,
-    out: Path,
-    ctx: ConvertContext,
-    params: CsvIngest,
-    columns: CsvColumns,
-    *,
-    sort: bool,
-    auto: bool,
-) -> WriteSummary:
-    units, sep, time_scale, header = params.units, params.sep, params.time_scale, params.header
-    dataset, run, kind = params.dataset, params.run, params.kind
-    sort_run_rows, direction_units = params.sort_run_rows, params.direction_units
-    check_on_bad(ctx.on_bad)
-    if not (math.isfinite(time_scale) and time_scale > 0):
-        raise IngestError(f"--time-scale {time_scale}: a positive number of seconds per time unit")
-    scale = unit_scale(units)
-    delim = _sep(sep)
-    if kind not in ("human", "robot", "object"):
-        raise InputError("--kind", f"unknown kind {kind!r} (human, robot or object)")
-    _skipped, first, _off = read_header_lines(
+def _header(src: Path, delim: str, header: bool | None) -> tuple[list[str], int, int, bool]:
+    """(column names, byte offset of the data, its first line, whether there is a header)."""
+    skipped, first, after = read_header_lines(
         src, until=lambda s: bool(s.strip()), max_lines=1_000, what="non-empty line"
     )
     fields = _split(first, delim)
     if header is None:
         header = not all_numbers(fields)
-    first_line_no = len(_skipped) + 1
-    if header:
-        names = [f or f"_empty_{i}" for i, f in enumerate(fields)]
-        if len(set(names)) != len(names):
-            raise InputError(src, "duplicate column names in the header", line=first_line_no)
-        offset = _off
-        data_line = first_line_no + 1
-    else:
+    first_line = len(skipped) + 1
+    if not header:
         names = [f"column_{i}" for i in range(len(fields))]
-        offset = _line_start(src, first_line_no)
-        data_line = first_line_no
+        return names, _line_start(src, first_line), first_line, False
+    names = [f or f"_empty_{i}" for i, f in enumerate(fields)]
+    if len(set(names)) != len(names):
+        raise InputError(src, "duplicate column names in the header", line=first_line)
+    return names, after, first_line + 1, True
+
+
+def _columns(src: Path, params: CsvIngest, names: list[str], has_header: bool) -> dict[str, str]:
+    """Role (t, agent_id, x, ...) -> column name, for every column given."""
     spec = {
-        "t": columns.time,
-        "agent_id": columns.id,
-        "x": columns.x,
-        "y": columns.y,
-        "z": columns.z,
-        "vx": columns.vx,
-        "vy": columns.vy,
-        "heading": columns.heading,
-        "kind": columns.kind,
-        "speed": columns.speed,
-        "direction": columns.direction,
+        "t": params.time,
+        "agent_id": params.id,
+        "x": params.x,
+        "y": params.y,
+        "z": params.z,
+        "vx": params.vx,
+        "vy": params.vy,
+        "heading": params.heading,
+        "kind": params.kind_col,
+        "speed": params.speed,
+        "direction": params.direction,
     }
     role_of_opt = {"t": "time", "agent_id": "id", "kind": "kind-col"}
-    col: dict[str, str] = {
-        role: _resolve(src, s, names, role_of_opt.get(role, role), header)
+    col = {
+        role: _resolve(src, s, names, role_of_opt.get(role, role), has_header)
         for role, s in spec.items()
         if s is not None
     }
     _distinct_columns(src, col)
+    return col
+
+
+def _types(col: dict[str, str]) -> dict[str, pa.DataType]:
     types: dict[str, pa.DataType] = {}
     for role, name in col.items():
         types[name] = pa.string() if role in ("agent_id", "kind") else pa.float64()
     if col["agent_id"] in (col["t"], col["x"], col["y"]):
         types[col["agent_id"]] = pa.string()
-    include = list(dict.fromkeys(col.values()))
-    run = run or src.stem
-    conv = [
-        f"time: source x {time_scale!r} -> s",
-        f"positions and velocities: {units} -> m (x {scale!r})",
-        f"agent_id = {dataset}/{run}/<{col['agent_id']}>",
-        "columns: " + ", ".join(f"{k}={v}" for k, v in col.items()),
-    ]
-    if sort:
-        conv.append("rows sorted by (t, source order)")
-    if "speed" in col:
-        conv.append(f"vx, vy = speed (cos, sin)(direction [{direction_units}])")
-    source = SourceInfo(
-        dataset=dataset,
-        source_file=src.name,
-        converter="csv",
-        run=run,
-        conversions="; ".join([*conv, *ctx.conversions]),
-    )
-    required = [col[r] for r in ("t", "agent_id", "x", "y")]
-    optional = [col[r] for r in _OPTIONAL if r in col]
-    values = [c for c in dict.fromkeys([col["x"], col["y"], *optional]) if types[c] != pa.string()]
-    hint = (
-        "--time-scale 0.001"
-        if time_scale == 1.0
-        else f"a --time-scale 1000 times smaller than {time_scale!r}"
-    )
-    agent_ids = AgentIds(src, dataset, run, col["agent_id"], canon=_normalise_ids)
-    with TrackWriter(out, source, goals=ctx.goals, on_bad=ctx.on_bad) as writer:
-        sorter = ExternalSorter(out.parent, sort_run_rows) if sort else None
-        rows = RowAccounting(writer, ctx)
-        try:
-            blocks = rows.blocks(
-                src,
-                names=names,
-                types=types,
-                include=include,
-                delimiter=delim,
-                start_offset=offset,
-                first_line=data_line,
-                quoting=delim != WHITESPACE,
-            )
-            for block in blocks:
-                table = rows.drop_nulls(block, required)
-                t = table.column(col["t"]).to_numpy() * time_scale
-                table, t = rows.in_range(
-                    block, table, t, col["t"], values, nan_ok=optional, scale_hint=hint
-                )
-                if auto:
-                    _check_time_order(block, t, rows.last_t, col["t"])
-                if sorter is None:
-                    table, t = rows.time_ordered(block, table, t, col["t"], "--sort sorts them")
-                rows.flush(block)
-                ids = agent_ids(table.column(col["agent_id"]), block.line_of_row)
-                batch = _to_tracks(
-                    table, t, col, (scale, DIRECTION_UNITS[direction_units]), ids, kind
-                )
-                if sorter is None:
-                    writer.write_batch(batch)
-                else:
-                    sorter.add(batch)
-            if sorter is not None:
-                for batch in sorter.sorted_batches():
-                    writer.write_batch(batch)
-        finally:
-            if sorter is not None:
-                sorter.close()
-        require_rows(writer, src, data_line, "no data rows")
-    return writer.summary
+    return types
 
 
-def _check_time_order(block: Block, t: np.ndarray, last_t: float | None, name: str) -> None:
-    try:
-        time_order_mask(block, t, last_t, "error", name)
-    except InputError as err:
-        raise _NotInTimeOrder(f"line {err.line} goes back in time") from None
+class CsvAdapter(TextAdapter):
+    """The columns given by name or index; times scaled by ``time_scale``; ``order``: how time
+    order is kept (``detect``: the first pass of ``sort=None``)."""
+
+    def __init__(self, src: Path, ctx: ConvertContext, params: CsvIngest, order: Order) -> None:
+        self.params = params
+        self.scale = unit_scale(params.units)
+        delim = _sep(params.sep)
+        names, offset, data_line, has_header = _header(src, delim, params.header)
+        col = self.col = _columns(src, params, names, has_header)
+        types = _types(col)
+        self.layout = Layout(
+            names=tuple(names),
+            types=types,
+            include=tuple(dict.fromkeys(col.values())),
+            delimiter=delim,
+            start_offset=offset,
+            first_line=data_line,
+            quoting=delim != WHITESPACE,
+        )
+        optional = tuple(col[r] for r in _OPTIONAL if r in col)
+        values = (col["x"], col["y"], *optional)
+        self.policy = RowPolicy(
+            required=tuple(col[r] for r in ("t", "agent_id", "x", "y")),
+            time=col["t"],
+            values=tuple(c for c in dict.fromkeys(values) if types[c] != pa.string()),
+            nan_ok=optional,
+            scale_hint="--time-scale 0.001"
+            if params.time_scale == 1.0
+            else f"a --time-scale 1000 times smaller than {params.time_scale!r}",
+            order=order,
+            order_hint="--sort sorts them",
+            sort_run_rows=params.sort_run_rows,
+        )
+        run = params.run or src.stem
+        self.source = self._source(src, ctx, run, sort=order == "sort")
+        self.agent_ids = AgentIds(src, params.dataset, run, col["agent_id"], canon=_normalise_ids)
+
+    def _source(self, src: Path, ctx: ConvertContext, run: str, *, sort: bool) -> SourceInfo:
+        p, col = self.params, self.col
+        conv = [
+            f"time: source x {p.time_scale!r} -> s",
+            f"positions and velocities: {p.units} -> m (x {self.scale!r})",
+            f"agent_id = {p.dataset}/{run}/<{col['agent_id']}>",
+            "columns: " + ", ".join(f"{k}={v}" for k, v in col.items()),
+        ]
+        if sort:
+            conv.append("rows sorted by (t, source order)")
+        if "speed" in col:
+            conv.append(f"vx, vy = speed (cos, sin)(direction [{p.direction_units}])")
+        return SourceInfo(
+            dataset=p.dataset,
+            source_file=src.name,
+            converter="csv",
+            run=run,
+            conversions="; ".join([*conv, *ctx.conversions]),
+        )
+
+    def times(self, table: pa.Table) -> np.ndarray:
+        t: np.ndarray = table.column(self.col["t"]).to_numpy() * self.params.time_scale
+        return t
+
+    def to_tracks(self, block: Block, table: pa.Table, t: np.ndarray) -> pa.RecordBatch:
+        ids = self.agent_ids(table.column(self.col["agent_id"]), block.line_of_row)
+        per_rad = DIRECTION_UNITS[self.params.direction_units]
+        return _to_tracks(table, t, self.col, (self.scale, per_rad), ids, self.params.kind)
 
 
 def _line_start(src: Path, line_no: int) -> int:

@@ -12,6 +12,7 @@ Row accounting counts one candidate state per body and frame.
 from __future__ import annotations
 
 import re
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -20,19 +21,17 @@ import pyarrow as pa
 from hsitool.errors import InputError
 from hsitool.ingest.common import (
     ConvertContext,
-    RowAccounting,
     body_ids,
     column_stack,
     kind_from_role,
-    pad_trailing_columns,
     read_header_lines,
-    require_rows,
-    write_body_states,
 )
-from hsitool.ingest.textio import check_on_bad
-from hsitool.ingest.writer import SourceInfo, TrackWriter, WriteSummary
+from hsitool.ingest.params import MagniIngest
+from hsitool.ingest.textio import Block
+from hsitool.ingest.textloop import BodyFrames, TextAdapter, convert_text, frame_rows
+from hsitool.ingest.writer import SourceInfo, WriteSummary
 
-__all__ = ["convert_magni", "magni_run_name", "parse_magni_header"]
+__all__ = ["MagniAdapter", "convert_magni", "magni_run_name", "parse_magni_header"]
 
 
 def magni_run_name(src: Path) -> str:
@@ -73,100 +72,105 @@ def parse_magni_header(src: Path) -> tuple[dict[str, list[str]], list[str], int,
     return keys, names, offset, len(lines) + 2
 
 
-def convert_magni(
-    src: Path,
-    out: Path,
-    ctx: ConvertContext,
-    *,
-    dataset: str = "thor-magni",
-    run: str | None = None,
-) -> WriteSummary:
+def convert_magni(src: Path, out: Path, ctx: ConvertContext, params: MagniIngest) -> WriteSummary:
     """Stream a THÖR-MAGNI CSV into an MCAP log."""
-    check_on_bad(ctx.on_bad)
-    keys, names, offset, first_line = parse_magni_header(src)
-    bodies = keys["BODY_NAMES"]
-    roles = keys.get("BODY_ROLES", [])
+    return convert_text(src, out, ctx, params, MagniAdapter(src, ctx, params))
+
+
+def _body_count(src: Path, keys: dict[str, list[str]]) -> int:
+    """N_BODIES, which must agree with BODY_NAMES."""
     try:
         n_bodies = int(keys["N_BODIES"][0])
     except (ValueError, IndexError):
         raise InputError(src, "N_BODIES is not an integer", field="N_BODIES") from None
-    if n_bodies != len(bodies):
+    if n_bodies != len(keys["BODY_NAMES"]):
         raise InputError(
-            src, f"N_BODIES is {n_bodies} but BODY_NAMES lists {len(bodies)}", field="BODY_NAMES"
+            src,
+            f"N_BODIES is {n_bodies} but BODY_NAMES lists {len(keys['BODY_NAMES'])}",
+            field="BODY_NAMES",
         )
-    header_line = first_line - 1
+    return n_bodies
+
+
+def _centroid_columns(src: Path, names: list[str], bodies: list[str], line: int) -> list[list[str]]:
+    """The X, Y, Z centroid columns of each body (after Frame and Time), checked present."""
     for col in ("Frame", "Time"):
         if col not in names:
-            raise InputError(src, f"missing column {col!r}", line=header_line, field=col)
-    cols = {}
-    for b in bodies:
-        for axis in "XYZ":
-            col = f"{b} Centroid_{axis}"
-            if col not in names:
-                raise InputError(src, "missing centroid column", line=header_line, field=col)
-            cols[(b, axis)] = col
-    names = pad_trailing_columns(
-        src, offset, [n if n else f"_empty_{i}" for i, n in enumerate(names)], ","
-    )
-    include = ["Frame", "Time", *cols.values()]
-    types = {n: pa.float64() for n in include}
-    run = run or magni_run_name(src)
-    kinds_list = [
-        kind_from_role(b, roles[i] if i < len(roles) else "") for i, b in enumerate(bodies)
-    ]
-    source = SourceInfo(
-        dataset=dataset,
-        source_file=src.name,
-        converter="thor-magni",
-        run=run,
-        frame_rate_hz=100.0,
-        conversions="; ".join(
-            [
-                "<Body> Centroid_X|Y|Z: mm -> m (x 0.001)",
-                "repeated Frame rows dropped (duplicate_frame)",
-                f"agent_id = {dataset}/{run}/<body>",
-                *ctx.conversions,
-            ]
-        ),
-        extra={
-            "body_roles": ",".join(f"{b}={r}" for b, r in zip(bodies, roles, strict=False)),
-            "file_id": ",".join(keys.get("FILE_ID", [])),
-            "time": "seconds from recording start",
-        },
-    )
-    ids = body_ids(dataset, run, bodies)
-    xyz_cols = [[cols[(b, a)] for a in "XYZ"] for b in bodies]
-    kinds = pa.array(kinds_list)
-    last_frame: float | None = None
-    with TrackWriter(out, source, goals=ctx.goals, on_bad=ctx.on_bad) as writer:
-        rows = RowAccounting(writer, ctx, per_line=n_bodies)
-        blocks = rows.blocks(
+            raise InputError(src, f"missing column {col!r}", line=line, field=col)
+    cols = [[f"{b} Centroid_{axis}" for axis in "XYZ"] for b in bodies]
+    for col in (c for xyz in cols for c in xyz):
+        if col not in names:
+            raise InputError(src, "missing centroid column", line=line, field=col)
+    return cols
+
+
+class MagniAdapter(TextAdapter):
+    """Frame, Time and the bodies' centroids [mm]; repeated frames dropped (``refine``)."""
+
+    empty = "no data lines after the header"
+
+    def __init__(self, src: Path, ctx: ConvertContext, params: MagniIngest) -> None:
+        keys, names, offset, first_line = parse_magni_header(src)
+        bodies = keys["BODY_NAMES"]
+        roles = keys.get("BODY_ROLES", [])
+        n_bodies = _body_count(src, keys)
+        self.xyz_cols = _centroid_columns(src, names, bodies, first_line - 1)
+        self.layout, self.policy = frame_rows(
             src,
-            names=names,
-            types=types,
-            include=include,
+            names,
+            [c for xyz in self.xyz_cols for c in xyz],
             delimiter=",",
-            start_offset=offset,
+            offset=offset,
             first_line=first_line,
+            bodies=n_bodies,
         )
-        for block in blocks:
-            table = rows.drop_nulls(block, ["Frame", "Time"])
-            t = table.column("Time").to_numpy()
-            table, _ = rows.in_range(block, table, t, "Time", include[2:], nan_ok=include[2:])
-            frame = table.column("Frame").to_numpy()
-            if len(frame):
-                prev = np.r_[np.nan if last_frame is None else last_frame, frame[:-1]]
-                dup = frame == prev
-                last_frame = float(frame[-1])
-                if dup.any():
-                    rows.bad["duplicate_frame"] += int(dup.sum())
-                    table = table.filter(pa.array(~dup))
-            table, t = rows.time_ordered(block, table, table.column("Time").to_numpy(), "Time")
-            pos = (
-                np.stack([column_stack(table, body_cols) for body_cols in xyz_cols], axis=1) * 0.001
-            )
-            valid = np.asarray(np.isfinite(pos).all(axis=-1), dtype=bool)
-            rows.flush(block)
-            write_body_states(writer, t, pos, valid, ids, kinds, lost="no_position")
-        require_rows(writer, src, first_line, "no data lines after the header")
-    return writer.summary
+        dataset, run = params.dataset, params.run or magni_run_name(src)
+        self.source = SourceInfo(
+            dataset=dataset,
+            source_file=src.name,
+            converter="thor-magni",
+            run=run,
+            frame_rate_hz=100.0,
+            conversions="; ".join(
+                [
+                    "<Body> Centroid_X|Y|Z: mm -> m (x 0.001)",
+                    "repeated Frame rows dropped (duplicate_frame)",
+                    f"agent_id = {dataset}/{run}/<body>",
+                    *ctx.conversions,
+                ]
+            ),
+            extra={
+                "body_roles": ",".join(f"{b}={r}" for b, r in zip(bodies, roles, strict=False)),
+                "file_id": ",".join(keys.get("FILE_ID", [])),
+                "time": "seconds from recording start",
+            },
+        )
+        self.ids = body_ids(dataset, run, bodies)
+        self.kinds = pa.array(
+            [kind_from_role(b, roles[i] if i < len(roles) else "") for i, b in enumerate(bodies)]
+        )
+        self.last_frame: float | None = None
+
+    def times(self, table: pa.Table) -> np.ndarray:
+        t: np.ndarray = table.column("Time").to_numpy()
+        return t
+
+    def refine(
+        self, table: pa.Table, t: np.ndarray, bad: Counter[str]
+    ) -> tuple[pa.Table, np.ndarray]:
+        """Rows repeating the previous row's Frame (also across blocks): ``duplicate_frame``."""
+        frame = table.column("Frame").to_numpy()
+        if not len(frame):
+            return table, t
+        prev = np.r_[np.nan if self.last_frame is None else self.last_frame, frame[:-1]]
+        dup = frame == prev
+        self.last_frame = float(frame[-1])
+        if not dup.any():
+            return table, t
+        bad["duplicate_frame"] += int(dup.sum())
+        return table.filter(pa.array(~dup)), t[~dup]
+
+    def to_tracks(self, block: Block, table: pa.Table, t: np.ndarray) -> BodyFrames:
+        pos = np.stack([column_stack(table, cols) for cols in self.xyz_cols], axis=1) * 0.001
+        valid = np.asarray(np.isfinite(pos).all(axis=-1), dtype=bool)
+        return BodyFrames(t, pos, valid, self.ids, self.kinds, lost="no_position")

@@ -32,6 +32,7 @@ import pyarrow as pa
 
 from hsitool.errors import HsiError, IngestError, InputError
 from hsitool.ingest.common import AgentIds, ConvertContext, id_part
+from hsitool.ingest.params import RosIngest
 from hsitool.ingest.ros_people import (
     GOAL_TYPES,
     Observed,
@@ -315,31 +316,24 @@ def _goal_table(
     return table if extra is None else pa.concat_tables([extra.cast(GOAL_SCHEMA), table])
 
 
-def convert_ros(
-    src: Path,
-    out: Path,
-    ctx: ConvertContext,
-    *,
-    dataset: str = "ros",
-    run: str | None = None,
-    people_topics: Sequence[str] = (),
-    robot_topic: str | None = None,
-    robot_frame: str | None = None,
-    fixed_frame: str | None = None,
-) -> WriteSummary:
+def convert_ros(src: Path, out: Path, ctx: ConvertContext, params: RosIngest) -> WriteSummary:
     """Convert the ROS recording ``src`` into a common-schema MCAP log at ``out``.
 
-    ``people_topics`` replaces the person topics found by type; ``robot_topic`` the robot topic
-    (else Odometry, then the tf chain to ``robot_frame`` (default base_link / base_footprint),
-    then a PoseWithCovarianceStamped such as amcl_pose, then a PoseStamped); ``fixed_frame``
-    defaults to ``map`` when the tf tree has it, else ``odom``, else the first message's frame.
+    ``params.people_topics`` replaces the person topics found by type; ``robot_topic`` the
+    robot topic (else Odometry, then the tf chain to ``robot_frame`` (default base_link /
+    base_footprint), then a PoseWithCovarianceStamped such as amcl_pose, then a PoseStamped);
+    ``fixed_frame`` defaults to ``map`` when the tf tree has it, else ``odom``, else the first
+    message's frame.
     """
-    run = run or (src.name if src.is_dir() else src.stem)
+    dataset, people_topics = params.dataset, params.people_topics
+    robot_topic, robot_frame = params.robot_topic, params.robot_frame
+    fixed_frame = params.fixed_frame
+    run = params.run or (src.name if src.is_dir() else src.stem)
     if robot_topic is not None and robot_frame is not None:
         raise InputError(src, "--robot-frame and --robot-topic exclude each other")
     with _open(src) as reader:
         plan = plan_topics(src, reader, people_topics, robot_topic if robot_frame is None else None)
-        tf, goal_obs, bad_tf = _tf_and_goals(src, reader, plan, ctx.on_bad)
+        tf, goal_obs, bad_tf = _tf_and_goals(src, reader, plan, params.on_bad)
         if robot_frame is not None:
             if plan.robot is not None:
                 plan.robot.role = ""
@@ -356,11 +350,12 @@ def convert_ros(
             if problem:
                 log.warning("%s: no robot agent (%s)", src, problem)
                 plan.robot_frame = None
-        frames = FixedFrame(tf, fixed, src, on_bad=ctx.on_bad)
+        frames = FixedFrame(tf, fixed, src, on_bad=params.on_bad)
         goals = _goal_table(goal_obs, frames, ctx.goals)
         source = SourceInfo(dataset=dataset, source_file=src.name, converter="ros", run=run)
         # no checksum in ROS 1 payloads: an overwritten byte is caught by its step speed
-        with TrackWriter(out, source, goals=goals, on_bad=ctx.on_bad, check_jumps=True) as writer:
+        writer = TrackWriter(out, source, goals=goals, on_bad=params.on_bad, check_jumps=True)
+        with writer:
             frames.writer = writer
             rows = _Rows(writer, dataset, run, flush_rows=FLUSH_ROWS)
             _stream(src, reader, plan, frames, rows, ctx)
@@ -441,7 +436,7 @@ def _stream(
     for done, (topic, recv_t, conn, raw) in enumerate(_messages(src, reader, topics), 1):
         if ctx.advance is not None and done % step == 0:
             ctx.advance(int(size * step / total))
-        msg = _decode(src, reader, conn, raw, topic, ctx.on_bad)
+        msg = _decode(src, reader, conn, raw, topic, frames.on_bad)
         if msg is None:
             frames.writer.count_read(1)
             frames.drop("undecodable_message", 1)

@@ -23,17 +23,14 @@ from hsitool.errors import InputError
 
 __all__ = [
     "MAX_LINE_BYTES",
-    "ON_BAD",
     "Block",
     "all_numbers",
-    "check_on_bad",
     "check_text_input",
     "is_number",
     "iter_blocks",
     "time_order_mask",
 ]
 
-ON_BAD = ("error", "skip")
 DEFAULT_BLOCK_BYTES = 16 * 1024 * 1024
 #: the longest line read [bytes]: wide THÖR / THÖR-MAGNI rows are tens of kB; a longer one is
 #: not a line of a log, and reading it whole would take its size in memory (and pyarrow a
@@ -43,13 +40,6 @@ WHITESPACE = "whitespace"
 
 _WS_EDGES = re.compile(rb"(?m)^[ \t]+|[ \t]+$")
 _WS_RUNS = re.compile(rb"[ \t]+")
-
-
-def check_on_bad(on_bad: str) -> str:
-    """Validate an ``on_bad`` policy name."""
-    if on_bad not in ON_BAD:
-        raise InputError("--on-bad", f"unknown policy {on_bad!r} (choose error or skip)")
-    return on_bad
 
 
 @dataclass

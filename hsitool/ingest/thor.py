@@ -32,22 +32,28 @@ import pyarrow as pa
 from hsitool.errors import InputError, not_a_file
 from hsitool.ingest.common import (
     ConvertContext,
-    RowAccounting,
     body_ids,
     column_stack,
     kind_from_role,
-    pad_trailing_columns,
     read_header_lines,
     require_rows,
-    write_body_states,
 )
+from hsitool.ingest.params import ThorIngest
 from hsitool.ingest.schema import MAX_TIME_S
-from hsitool.ingest.textio import check_on_bad
+from hsitool.ingest.textio import Block
+from hsitool.ingest.textloop import BodyFrames, TextAdapter, convert_text, frame_rows
 from hsitool.ingest.writer import SourceInfo, TrackWriter, WriteSummary
 
 log = logging.getLogger(__name__)
 
-__all__ = ["NOT_AGENTS", "convert_thor", "convert_thor_mat", "convert_thor_tsv", "thor_kind"]
+__all__ = [
+    "NOT_AGENTS",
+    "ThorAdapter",
+    "convert_thor",
+    "convert_thor_mat",
+    "convert_thor_tsv",
+    "thor_kind",
+]
 
 
 #: Bodies that are not agents in THÖR (kept with ``keep_bodies``).
@@ -69,28 +75,15 @@ def _run_name(src: Path) -> str:
     return re.sub(r"_6D$", "", src.stem)
 
 
-def convert_thor(
-    src: Path,
-    out: Path,
-    ctx: ConvertContext,
-    *,
-    keep_bodies: bool = False,
-    dataset: str = "thor",
-    run: str | None = None,
-) -> WriteSummary:
+def convert_thor(src: Path, out: Path, ctx: ConvertContext, params: ThorIngest) -> WriteSummary:
     """Convert a THÖR run, ``.tsv`` or ``.mat`` by suffix."""
     if src.suffix.lower() == ".mat":
-        return convert_thor_mat(src, out, ctx, keep_bodies=keep_bodies, dataset=dataset, run=run)
-    return convert_thor_tsv(src, out, ctx, keep_bodies=keep_bodies, dataset=dataset, run=run)
+        return convert_thor_mat(src, out, ctx, params)
+    return convert_thor_tsv(src, out, ctx, params)
 
 
-def _parse_tsv_header(src: Path) -> tuple[dict[str, list[str]], list[str], int, int]:
-    def is_columns(text: str) -> bool:
-        return text.split("\t", 1)[0].strip() == "Frame"
-
-    lines, header, offset = read_header_lines(
-        src, until=is_columns, max_lines=64, what="'Frame<TAB>Time' column line"
-    )
+def _header_keys(src: Path, lines: list[str]) -> dict[str, list[str]]:
+    """``KEY<TAB>values`` header lines by key (EVENT rows: one entry per event)."""
     keys: dict[str, list[str]] = {}
     for number, text in enumerate(lines, start=1):
         if not text.strip():
@@ -102,6 +95,17 @@ def _parse_tsv_header(src: Path) -> tuple[dict[str, list[str]], list[str], int, 
             keys.setdefault("EVENT", []).append("\t".join(v.strip() for v in values))
             continue
         keys[key.strip()] = [v.strip() for v in values]
+    return keys
+
+
+def _parse_tsv_header(src: Path) -> tuple[dict[str, list[str]], list[str], int, int]:
+    def is_columns(text: str) -> bool:
+        return text.split("\t", 1)[0].strip() == "Frame"
+
+    lines, header, offset = read_header_lines(
+        src, until=is_columns, max_lines=64, what="'Frame<TAB>Time' column line"
+    )
+    keys = _header_keys(src, lines)
     if "NO_OF_FRAMES" not in keys:
         raise InputError(src, "wrong header: no NO_OF_FRAMES line (not a Qualisys TSV)", line=1)
     included = (keys.get("DATA_INCLUDED") or ["3D"])[0].upper()
@@ -120,23 +124,13 @@ def _parse_tsv_header(src: Path) -> tuple[dict[str, list[str]], list[str], int, 
     return keys, names, offset, len(lines) + 2
 
 
-def convert_thor_tsv(
-    src: Path,
-    out: Path,
-    ctx: ConvertContext,
-    *,
-    keep_bodies: bool = False,
-    dataset: str = "thor",
-    run: str | None = None,
-) -> WriteSummary:
+def convert_thor_tsv(src: Path, out: Path, ctx: ConvertContext, params: ThorIngest) -> WriteSummary:
     """Stream a Qualisys marker TSV into an MCAP log."""
-    check_on_bad(ctx.on_bad)
-    keys, names, offset, first_line = _parse_tsv_header(src)
-    if "Time" not in names:
-        raise InputError(src, "missing column 'Time'", line=first_line - 1, field="Time")
-    names = pad_trailing_columns(
-        src, offset, [n if n else f"_empty_{i}" for i, n in enumerate(names)], "\t"
-    )
+    return convert_text(src, out, ctx, params, ThorAdapter(src, ctx, params))
+
+
+def _markers(src: Path, names: list[str], line: int) -> dict[str, dict[str, dict[str, str]]]:
+    """body -> marker -> axis -> column, every marker with its X, Y and Z columns."""
     markers: dict[str, dict[str, dict[str, str]]] = {}
     for name in names:
         m = _MARKER.match(name)
@@ -145,87 +139,100 @@ def convert_thor_tsv(
             markers.setdefault(body, {}).setdefault(m.group("marker"), {})[m.group("axis")] = name
     for body, marks in markers.items():
         for marker, axes in marks.items():
-            for axis in "XYZ":
-                if axis not in axes:
-                    raise InputError(
-                        src,
-                        f"missing column for body {body}",
-                        line=first_line - 1,
-                        field=f"{marker} {axis}",
-                    )
-    bodies = [b for b in markers if keep_bodies or b not in NOT_AGENTS]
-    excluded = sorted(set(markers) - set(bodies))
-    if not bodies:
-        raise InputError(src, "no marker columns of agent bodies", line=first_line - 1)
-    run = run or _run_name(src)
-    include = ["Frame", "Time"] + [
-        col for b in bodies for axes in markers[b].values() for col in axes.values()
-    ]
-    types = {n: pa.float64() for n in include}
-    rate = _float_or_none((keys.get("FREQUENCY") or [""])[0])
-    source = SourceInfo(
-        dataset=dataset,
-        source_file=src.name,
-        converter="thor-tsv",
-        run=run,
-        frame_rate_hz=rate,
-        conversions="; ".join(
-            [
-                "marker X, Y, Z: mm -> m (x 0.001); 0.000 = missing marker",
-                "body position = mean of its valid markers",
-                f"agent_id = {dataset}/{run}/<body>",
-                *ctx.conversions,
-            ]
-        ),
-        extra={
-            "excluded_bodies": ",".join(excluded),
-            "time": "seconds from run start",
-            "qtm_time_stamp": (keys.get("TIME_STAMP") or [""])[0],
-            "qtm_events": str(len(keys.get("EVENT", []))),
-        },
-    )
-    ids = body_ids(dataset, run, bodies)
-    kinds = pa.array([thor_kind(b) for b in bodies])
-    n_bodies = len(bodies)
-    marker_cols = {b: [[axes[a] for a in "XYZ"] for axes in markers[b].values()] for b in bodies}
-    with TrackWriter(out, source, goals=ctx.goals, on_bad=ctx.on_bad) as writer:
-        rows = RowAccounting(writer, ctx, per_line=n_bodies)
-        blocks = rows.blocks(
+            missing = next((a for a in "XYZ" if a not in axes), None)
+            if missing is not None:
+                raise InputError(
+                    src, f"missing column for body {body}", line=line, field=f"{marker} {missing}"
+                )
+    return markers
+
+
+class ThorAdapter(TextAdapter):
+    """Frame, Time and the marker columns of the agent bodies [mm]; a body's position is the
+    mean of its valid markers at a frame."""
+
+    empty = "no data lines after the header"
+
+    def __init__(self, src: Path, ctx: ConvertContext, params: ThorIngest) -> None:
+        self.src, self.on_bad = src, params.on_bad
+        self.keys, names, offset, first_line = _parse_tsv_header(src)
+        if "Time" not in names:
+            raise InputError(src, "missing column 'Time'", line=first_line - 1, field="Time")
+        markers = _markers(src, names, first_line - 1)
+        self.bodies = [b for b in markers if params.keep_bodies or b not in NOT_AGENTS]
+        if not self.bodies:
+            raise InputError(src, "no marker columns of agent bodies", line=first_line - 1)
+        self.layout, self.policy = frame_rows(
             src,
-            names=names,
-            types=types,
-            include=include,
+            names,
+            [col for b in self.bodies for axes in markers[b].values() for col in axes.values()],
             delimiter="\t",
-            start_offset=offset,
+            offset=offset,
             first_line=first_line,
+            bodies=len(self.bodies),
         )
-        steps: list[np.ndarray] = []
-        for block in blocks:
-            table = rows.drop_nulls(block, ["Frame", "Time"])
-            t = table.column("Time").to_numpy()
-            table, t = rows.in_range(block, table, t, "Time", include[2:], nan_ok=include[2:])
-            table, t = rows.time_ordered(block, table, t, "Time")
-            if sum(len(d) for d in steps) < _RATE_STEPS:
-                steps.append(np.diff(t))
-            n = table.num_rows
-            pos = np.zeros((n, n_bodies, 3))
-            valid = np.zeros((n, n_bodies), dtype=bool)
-            for j, body in enumerate(bodies):
-                xyz = np.stack(
-                    [column_stack(table, marker) for marker in marker_cols[body]], axis=1
-                )  # (n, markers, 3)
-                ok = np.isfinite(xyz).all(axis=-1) & (xyz != 0.0).any(axis=-1)
-                count = ok.sum(axis=1)
-                total = np.where(ok[..., None], xyz, 0.0).sum(axis=1)
-                valid[:, j] = count > 0
-                with np.errstate(invalid="ignore", divide="ignore"):
-                    pos[:, j] = total / count[:, None] * 0.001
-            rows.flush(block)
-            write_body_states(writer, t, pos, valid, ids, kinds, lost="no_valid_marker")
-        _check_frame_count(src, keys, writer, n_bodies, ctx.on_bad)
-        source.frame_rate_hz = _time_column_rate(src, rate, steps, source.extra)
-        require_rows(writer, src, first_line, "no data lines after the header")
-    return writer.summary
+        self.source = self._source(src, ctx, params, sorted(set(markers) - set(self.bodies)))
+        self.ids = body_ids(params.dataset, self.source.run, self.bodies)
+        self.kinds = pa.array([thor_kind(b) for b in self.bodies])
+        self.marker_cols = {
+            b: [[axes[a] for a in "XYZ"] for axes in markers[b].values()] for b in self.bodies
+        }
+        self.steps: list[np.ndarray] = []
+
+    def _source(
+        self, src: Path, ctx: ConvertContext, params: ThorIngest, excluded: list[str]
+    ) -> SourceInfo:
+        run = params.run or _run_name(src)
+        keys = self.keys
+        return SourceInfo(
+            dataset=params.dataset,
+            source_file=src.name,
+            converter="thor-tsv",
+            run=run,
+            frame_rate_hz=_float_or_none((keys.get("FREQUENCY") or [""])[0]),
+            conversions="; ".join(
+                [
+                    "marker X, Y, Z: mm -> m (x 0.001); 0.000 = missing marker",
+                    "body position = mean of its valid markers",
+                    f"agent_id = {params.dataset}/{run}/<body>",
+                    *ctx.conversions,
+                ]
+            ),
+            extra={
+                "excluded_bodies": ",".join(excluded),
+                "time": "seconds from run start",
+                "qtm_time_stamp": (keys.get("TIME_STAMP") or [""])[0],
+                "qtm_events": str(len(keys.get("EVENT", []))),
+            },
+        )
+
+    def times(self, table: pa.Table) -> np.ndarray:
+        t: np.ndarray = table.column("Time").to_numpy()
+        return t
+
+    def to_tracks(self, block: Block, table: pa.Table, t: np.ndarray) -> BodyFrames:
+        if sum(len(d) for d in self.steps) < _RATE_STEPS:
+            self.steps.append(np.diff(t))
+        n = table.num_rows
+        pos = np.zeros((n, len(self.bodies), 3))
+        valid = np.zeros((n, len(self.bodies)), dtype=bool)
+        for j, body in enumerate(self.bodies):
+            xyz = np.stack(
+                [column_stack(table, marker) for marker in self.marker_cols[body]], axis=1
+            )  # (n, markers, 3)
+            ok = np.isfinite(xyz).all(axis=-1) & (xyz != 0.0).any(axis=-1)
+            count = ok.sum(axis=1)
+            total = np.where(ok[..., None], xyz, 0.0).sum(axis=1)
+            valid[:, j] = count > 0
+            with np.errstate(invalid="ignore", divide="ignore"):
+                pos[:, j] = total / count[:, None] * 0.001
+        return BodyFrames(t, pos, valid, self.ids, self.kinds, lost="no_valid_marker")
+
+    def finish(self, writer: TrackWriter) -> None:
+        """The header's NO_OF_FRAMES against the lines read; the rate from the Time column."""
+        _check_frame_count(self.src, self.keys, writer, len(self.bodies), self.on_bad)
+        rate = self.source.frame_rate_hz
+        self.source.frame_rate_hz = _time_column_rate(self.src, rate, self.steps, self.source.extra)
 
 
 def _check_frame_count(
@@ -358,15 +365,40 @@ def _check_mat_rate(src: Path, n_frames: int, rate: float) -> None:
         )
 
 
-def convert_thor_mat(
-    src: Path,
-    out: Path,
-    ctx: ConvertContext,
-    *,
-    keep_bodies: bool = False,
-    dataset: str = "thor",
-    run: str | None = None,
-) -> WriteSummary:
+def _mat_source(
+    src: Path, ctx: ConvertContext, params: ThorIngest, rate: float, excluded: list[str]
+) -> SourceInfo:
+    run = params.run or _run_name(src)
+    return SourceInfo(
+        dataset=params.dataset,
+        source_file=src.name,
+        converter="thor-mat",
+        run=run,
+        frame_rate_hz=rate,
+        conversions="; ".join(
+            [
+                "RigidBodies.Positions: mm -> m (x 0.001); NaN = body lost",
+                f"t = frame index / FrameRate ({rate} Hz)",
+                f"agent_id = {params.dataset}/{run}/<body>",
+                *ctx.conversions,
+            ]
+        ),
+        extra={"excluded_bodies": ",".join(excluded), "time": "seconds from run start"},
+    )
+
+
+def _check_finite(src: Path, part: np.ndarray, bodies: list[str], start: int) -> None:
+    """NaN is a lost body, an infinite position a corrupt file (``on_bad="error"``)."""
+    if np.isinf(part).any():
+        frame, body, _axis = (int(i[0]) for i in np.nonzero(np.isinf(part)))
+        raise InputError(
+            src,
+            f"infinite position of body {bodies[body]} at frame {start + frame + 1}",
+            field="RigidBodies.Positions",
+        )
+
+
+def convert_thor_mat(src: Path, out: Path, ctx: ConvertContext, params: ThorIngest) -> WriteSummary:
     """Convert the rigid bodies of a THÖR MAT file into an MCAP log."""
     names, pos, rate = _load_mat(src)
     if pos.ndim != 3 or pos.shape[0] != len(names) or pos.shape[1] != 3:
@@ -376,48 +408,25 @@ def convert_thor_mat(
             f"with {len(names)} bodies",
             field="RigidBodies.Positions",
         )
-    keep = [j for j, b in enumerate(names) if keep_bodies or b not in NOT_AGENTS]
+    keep = [j for j, b in enumerate(names) if params.keep_bodies or b not in NOT_AGENTS]
     bodies = [names[j] for j in keep]
-    run = run or _run_name(src)
-    source = SourceInfo(
-        dataset=dataset,
-        source_file=src.name,
-        converter="thor-mat",
-        run=run,
-        frame_rate_hz=rate,
-        conversions="; ".join(
-            [
-                "RigidBodies.Positions: mm -> m (x 0.001); NaN = body lost",
-                f"t = frame index / FrameRate ({rate} Hz)",
-                f"agent_id = {dataset}/{run}/<body>",
-                *ctx.conversions,
-            ]
-        ),
-        extra={
-            "excluded_bodies": ",".join(sorted(set(names) - set(bodies))),
-            "time": "seconds from run start",
-        },
-    )
-    ids = body_ids(dataset, run, bodies)
+    source = _mat_source(src, ctx, params, rate, sorted(set(names) - set(bodies)))
+    ids = body_ids(params.dataset, source.run, bodies)
     kinds = pa.array([thor_kind(b) for b in bodies])
     n_frames = pos.shape[2]
     _check_mat_rate(src, n_frames, rate)
     size = src.stat().st_size
-    with TrackWriter(out, source, goals=ctx.goals, on_bad=ctx.on_bad) as writer:
+    with TrackWriter(out, source, goals=ctx.goals, on_bad=params.on_bad) as writer:
         for start in range(0, n_frames, _MAT_BATCH_FRAMES):
             stop = min(start + _MAT_BATCH_FRAMES, n_frames)
             part = np.transpose(pos[keep, :, start:stop], (2, 0, 1)) * 0.001  # frames, bodies, 3
             valid = np.asarray(np.isfinite(part).all(axis=-1), dtype=bool)
-            if ctx.on_bad == "error" and np.isinf(part).any():  # NaN = lost, inf = corrupt
-                frame, body, _axis = (int(i[0]) for i in np.nonzero(np.isinf(part)))
-                raise InputError(
-                    src,
-                    f"infinite position of body {bodies[body]} at frame {start + frame + 1}",
-                    field="RigidBodies.Positions",
-                )
+            if params.on_bad == "error":
+                _check_finite(src, part, bodies, start)
             t = np.arange(start, stop) / rate
             writer.count_read(part.shape[0] * len(bodies))
-            write_body_states(writer, t, part, valid, ids, kinds, lost="body_lost")
+            writer.count_dropped("body_lost", int((~valid).sum()))
+            writer.write_batch(BodyFrames(t, part, valid, ids, kinds, "body_lost").batch())
             if ctx.advance is not None:  # progress over the file's bytes, by frames done
                 ctx.advance(int(size * (stop - start) / max(n_frames, 1)))
         require_rows(writer, src, None, "no frames in RigidBodies.Positions")

@@ -13,6 +13,7 @@ from hsitool.errors import InputError
 from hsitool.ingest import convert, read_metadata
 from hsitool.ingest.atc import convert_atc
 from hsitool.ingest.common import ConvertContext
+from hsitool.ingest.params import AtcIngest
 
 from . import rawfiles
 
@@ -202,8 +203,8 @@ def test_interrupted_conversion_leaves_nothing(tmp_path: Path, atc_src) -> None:
         if len(calls) == 2:
             raise KeyboardInterrupt
 
-    ctx = ConvertContext(block_bytes=1024, advance=interrupt)
+    ctx = ConvertContext(advance=interrupt)
     with pytest.raises(KeyboardInterrupt):
-        convert_atc(src, out, ctx)
+        convert_atc(src, out, ctx, AtcIngest(block_bytes=1024))
     assert out.read_bytes() == b"previous result"  # untouched: the new file never replaced it
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".o.mcap")]
