@@ -7,25 +7,55 @@ import functools
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
+from hsitool.features.jit import kernel
+
 __all__ = ["goal_terms", "median_filter"]
 
 
 def goal_terms(
-    x: np.ndarray, y: np.ndarray, gx: np.ndarray, gy: np.ndarray, wrap: str
-) -> tuple[np.ndarray, np.ndarray]:
-    """``theta_g = atan2(gy - y, gx - x)`` (world frame) and ``d_g`` (m).
+    x: np.ndarray,
+    y: np.ndarray,
+    gx: np.ndarray,
+    gy: np.ndarray,
+    vx: np.ndarray,
+    vy: np.ndarray,
+    wrap: str,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``theta_g = atan2(gy - y, gx - x)`` (world frame), ``d_g`` (m) and the speed
+    ``|(vx, vy)|`` (m/s), in one compiled pass (the NumPy expressions' values, bit for bit).
 
     ``wrap`` "2pi" maps theta_g to [0, 2 pi) (the authors' THÖR choice), "pi" leaves (-pi, pi].
     NaN where there is no goal.
     """
-    dx, dy = gx - x, gy - y
-    theta = np.arctan2(dy, dx)
-    if wrap == "2pi":
-        # = np.mod(theta, 2 pi) for theta in [-pi, pi] (fmod is exact there; + 0.0 turns -0.0
-        # into 0.0 as np.mod does), without the division
-        theta = np.where(theta < 0, theta + 2 * np.pi, theta + 0.0)
-        theta = np.where(theta >= 2 * np.pi, 0.0, theta)
-    return theta, np.hypot(dx, dy)
+    f8 = np.float64
+    cols = [np.ascontiguousarray(c, f8) for c in (x, y, gx, gy, vx, vy)]
+    theta, d_g, speed = (np.empty(len(x)) for _ in range(3))
+    _goal_kernel(tuple(cols), wrap == "2pi", theta, d_g, speed)
+    return theta, d_g, speed
+
+
+@kernel
+def _goal_kernel(
+    cols: tuple[np.ndarray, ...],
+    wrap_2pi: bool,
+    theta: np.ndarray,
+    d_g: np.ndarray,
+    speed: np.ndarray,
+) -> None:
+    x, y, gx, gy, vx, vy = cols
+    two_pi = 2 * np.pi
+    for i in range(len(x)):
+        dx, dy = gx[i] - x[i], gy[i] - y[i]
+        th = np.arctan2(dy, dx)
+        if wrap_2pi:
+            # = np.mod(theta, 2 pi) for theta in [-pi, pi] (exact there; + 0.0 turns -0.0
+            # into 0.0 as np.mod does), without the division
+            th = th + two_pi if th < 0 else th + 0.0
+            if th >= two_pi:
+                th = 0.0
+        theta[i] = th
+        d_g[i] = np.hypot(dx, dy)
+        speed[i] = np.hypot(vx[i], vy[i])
 
 
 def median_filter(

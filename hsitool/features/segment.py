@@ -41,11 +41,14 @@ __all__ = [
 ]
 
 #: Parquet writer settings: LZ4 (fast, read by pandas, polars and duckdb), dictionary encoding
-#: only for the string columns, statistics kept (row-group pruning on t / agent_id / segment);
-#: written by :func:`hsitool.integrity.write_parquet` (page checksums, the run id).
+#: only for the string columns, min / max statistics on the row key and ``kept`` only (the
+#: columns readers filter on: row-group pruning by agent, time span, kept rows; statistics on
+#: every column were a fifth of the encoding time); written by
+#: :func:`hsitool.integrity.write_parquet` (page checksums, the run id).
 PARQUET_OPTIONS: dict[str, Any] = {
     "compression": "lz4",
     "use_dictionary": ["agent_id", "kind", "goal_id", "obstacle_id", "obstacle_kind"],
+    "write_statistics": ["t", "agent_id", "segment", "kept"],
     "row_group_size": 1 << 17,
 }
 
@@ -142,7 +145,8 @@ class SegmentWriter:
         g = self._goals(arr, starts)
         has_goal = g >= 0
         self.goal_samples += int(has_goal.sum())
-        self._with_goal = _mark(self._with_goal, code[has_goal])
+        seg_code = code[starts]  # codes are constant within a segment
+        self._with_goal = _mark(self._with_goal, seg_code[np.logical_or.reduceat(has_goal, starts)])
         gi = np.maximum(g, 0)
         goal_col = coded(gi, self._goal_ids, has_goal)
         if len(self.goals):
@@ -150,8 +154,7 @@ class SegmentWriter:
             gy = np.where(has_goal, self.goals.y[gi], np.nan)
         else:
             gx = gy = np.full(n, np.nan)
-        theta, d_g = goal_terms(x, y, gx, gy, p.theta_wrap)
-        raw_speed = np.hypot(arr["vx"], arr["vy"])
+        theta, d_g, raw_speed = goal_terms(x, y, gx, gy, arr["vx"], arr["vy"], p.theta_wrap)
         v = raw_speed
         positions = ~self.resampler.use_source[code]
         if (p.median_window or 1) > 1 and positions.any():
@@ -212,7 +215,7 @@ class SegmentWriter:
                 self.report.extend(rows)
         cols["kept"] = kept
         self.segments += len(starts)
-        self._written = _mark(self._written, code)
+        self._written = _mark(self._written, seg_code)
         return pa.table({f.name: cols[f.name] for f in self.schema}, schema=self.write_schema)
 
     def add(self, parts: list[Samples]) -> None:

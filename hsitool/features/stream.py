@@ -343,8 +343,8 @@ class _Waiting:
 
     def __init__(self, arr: Samples) -> None:
         self.arr = arr
-        self.code = arr["code"].astype(np.intp)
-        self.seg = arr["seg"].astype(np.int64)
+        self.code = arr["code"]
+        self.seg = arr["seg"]
         self.alive: np.ndarray | None = None
         self.n_alive = len(arr)
 
