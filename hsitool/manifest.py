@@ -60,8 +60,12 @@ def write_manifest(
     params: Mapping[str, Any],
     inputs: Sequence[str | Path] = (),
     extra: Mapping[str, Any] | None = None,
+    hashes: Mapping[str, str] | None = None,
 ) -> dict[str, Any]:
     """Write ``manifest.json`` into ``folder`` and return its content.
+
+    ``hashes``: SHA-256 of some ``inputs`` (by ``str(path)``) already computed, e.g. on a
+    thread while the stage ran; the others are hashed here.
 
     ``created`` is informative only; everything else is a pure function of the inputs and
     parameters, so two runs can be compared by their ``inputs`` and ``params``.
@@ -73,7 +77,9 @@ def write_manifest(
         "hsitool_version": __version__,
         "python": platform.python_version(),
         "params": _jsonable(dict(params)),
-        "inputs": [{"path": str(p), "sha256": file_sha256(p)} for p in inputs],
+        "inputs": [
+            {"path": str(p), "sha256": (hashes or {}).get(str(p)) or file_sha256(p)} for p in inputs
+        ],
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
     if extra:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Unpack
@@ -203,7 +204,7 @@ def compute_features(
     from hsitool.ingest import read_agents, read_metadata
     from hsitool.ingest.reader import read_track_points
     from hsitool.integrity import PARQUET_CHECKSUMS, mcap_fingerprint, new_run_id
-    from hsitool.manifest import write_manifest
+    from hsitool.manifest import file_sha256, write_manifest
     from hsitool.outputs import folder_output, guard
     from hsitool.params import from_plain, updated
     from hsitool.progress import progress
@@ -248,6 +249,11 @@ def compute_features(
         k: v for k, v in p.to_json().items() if k not in ("chunk_rows", "block_seconds")
     }
     run_id = new_run_id(mcap_fingerprint(log_path), meta, result_params, __version__)
+    # the log's SHA-256 for the manifest, on a thread while the stream runs (hashlib lets go
+    # of the GIL)
+    hasher = ThreadPoolExecutor(max_workers=1, thread_name_prefix="features-sha256")
+    log_hash = hasher.submit(file_sha256, log_path)
+    hasher.shutdown(wait=False)
     with atomic_dir(out_dir) as tmp:
         (tmp / FEATURES_SUBDIR).mkdir()
         writer = SegmentWriter(
@@ -316,6 +322,7 @@ def compute_features(
             stage="features",
             params=p.to_json(),
             inputs=[log_path],
+            hashes={str(log_path): log_hash.result()},
             extra={
                 "run_id": run_id,
                 "dataset": meta.get("dataset", ""),
