@@ -33,6 +33,7 @@ import pyarrow as pa
 from hsitool.errors import HsiError, IngestError, InputError
 from hsitool.ingest.common import AgentIds, ConvertContext, id_part
 from hsitool.ingest.params import RosIngest
+from hsitool.ingest.ros_frames import FixedFrame, Seen
 from hsitool.ingest.ros_people import (
     GOAL_TYPES,
     Observed,
@@ -43,7 +44,7 @@ from hsitool.ingest.ros_people import (
     stamp_of,
     topic_notes,
 )
-from hsitool.ingest.ros_tf import FixedFrame, FrameTrack, Seen, TfBuffer, TfInvalid, TfMissing
+from hsitool.ingest.ros_tf import FrameTrack, TfBuffer, TfInvalid, TfMissing
 from hsitool.ingest.writer import SourceInfo, TrackWriter, WriteSummary
 
 if TYPE_CHECKING:

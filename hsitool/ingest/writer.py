@@ -5,7 +5,8 @@ writer groups rows of equal time into one ``/tracks`` message per time step, reg
 they first appear, and writes goals, obstacles and a metadata record of row counts. The file is
 written under a temporary name and renamed on :meth:`TrackWriter.close`; an error or interruption
 leaves nothing at the output path, and temporary files of killed writers of the same output are
-removed when the next writer starts (:mod:`hsitool.ingest.tempfiles`).
+removed when the next writer starts (:mod:`hsitool.ingest.tempfiles`). The messages of a time step
+(agent registry, canonical order, point cloud bytes) are built by :mod:`hsitool.ingest.trackframes`.
 """
 
 from __future__ import annotations
@@ -19,7 +20,6 @@ from types import TracebackType
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.compute as pc
 
 from hsitool.errors import IngestError
 from hsitool.ingest.batches import (
@@ -29,17 +29,14 @@ from hsitool.ingest.batches import (
     check_range,
     concat_batches,
     normalise,
-    source_name,
 )
 from hsitool.ingest.plausible import Plausibility
 from hsitool.ingest.scene import ViewerChannels, clock_kind, viewer_topics
 from hsitool.ingest.schema import (
-    AGENT_KINDS,
     AGENTS_TOPIC,
     GOALS_TOPIC,
     METADATA_NAME,
     OBSTACLES_TOPIC,
-    POINT_DTYPE,
     SCHEMA_VERSION,
     TRACKS_TOPIC,
     custom_messages,
@@ -47,10 +44,14 @@ from hsitool.ingest.schema import (
     pointcloud_template,
     seal_metadata,
     seconds_to_ns,
-    varint,
-    varint_cached,
 )
 from hsitool.ingest.tempfiles import remove_stale_temps, temp_path
+from hsitool.ingest.trackframes import (
+    AgentRegistry,
+    PointCloudFrames,
+    conflicting,
+    frame_states,
+)
 
 __all__ = ["Obstacle", "SourceInfo", "TrackWriter", "WriteSummary"]
 
@@ -113,13 +114,11 @@ class TrackWriter:
                 self._tmp.unlink(missing_ok=True)
             raise
         ch = self._ch
-        self._agents: dict[str, int] = {}
-        self._agent_kind: list[str] = []
-        self._agent_ids: list[str] = []
+        self._agents = AgentRegistry()
         self._lo = np.full(2, np.inf)  # extent of the positions (units sanity check)
         self._hi = np.full(2, -np.inf)
         # a live log has no synchronous channels: its steps would lag max_gap behind
-        self._view = None if live else ViewerChannels(ch, self._agent_ids, self._agent_kind)
+        self._view = None if live else ViewerChannels(ch, self._agents.ids, self._agents.kinds)
         self._pending: pa.RecordBatch | None = None
         self._last_t: float | None = None
         self._t_start: float | None = None
@@ -134,14 +133,12 @@ class TrackWriter:
         self._static_time = 0
         self._goals = goals
         self._obstacles = obstacles or []
-        self._sec_cache: dict[int, bytes] = {}
-        self._nsec_cache: dict[int, bytes] = {}
 
     def _register_channels(self) -> dict[str, int]:
         """Schemas and channels of every topic (the viewer channels unless live)."""
-        pc_class, self._template = pointcloud_template()
+        pc_class, template = pointcloud_template()
+        self._clouds = PointCloudFrames(template)
         msgs = custom_messages()
-        self._agent_cls = msgs["AgentInfo"]
         ch: dict[str, int] = {}
         sids: dict[str, int] = {}
         for topic, cls in (
@@ -260,41 +257,6 @@ class TrackWriter:
         following the file (``hsitool watch --follow``) then sees them."""
         self._w.flush()
 
-    def _agent_indices(self, batch: pa.RecordBatch) -> tuple[np.ndarray, list[tuple[int, bytes]]]:
-        """Global agent index per row, and registry messages (log time, data) of new agents."""
-        col = batch.column("agent_id")
-        enc = col if pa.types.is_dictionary(col.type) else pc.dictionary_encode(col)
-        kind_col = batch.column("kind")
-        codes = enc.indices.to_numpy(zero_copy_only=False)
-        n_dict = len(enc.dictionary)
-        local_to_global = np.zeros(n_dict, dtype=np.uint32)
-        first_rows = np.full(n_dict, -1, dtype=np.int64)
-        order = np.arange(len(codes))[::-1]
-        first_rows[codes[order]] = order  # first occurrence of each local code
-        t_col = batch.column("t")
-        new: list[tuple[int, bytes]] = []
-        for local, agent_id in enumerate(enc.dictionary.to_pylist()):
-            if first_rows[local] < 0:
-                continue
-            idx = self._agents.get(agent_id)
-            if idx is None:
-                kind = str(kind_col[int(first_rows[local])].as_py())
-                if kind not in AGENT_KINDS:
-                    raise IngestError(f"agent {agent_id!r}: unknown kind {kind!r}")
-                idx = len(self._agent_kind)
-                self._agents[agent_id] = idx
-                self._agent_kind.append(kind)
-                self._agent_ids.append(agent_id)
-                t0 = seconds_to_ns(float(t_col[int(first_rows[local])].as_py()))
-                msg = self._agent_cls(
-                    index=idx, id=agent_id, kind=kind, source_name=source_name(agent_id)
-                )
-                new.append((t0, msg.SerializeToString()))
-            local_to_global[local] = idx
-        out: np.ndarray = local_to_global[codes]
-        new.sort(key=lambda m: m[0])
-        return out, new
-
     def _write_frames(self, batch: pa.RecordBatch) -> None:
         t = batch.column("t").to_numpy()
         if t[0] < 0:
@@ -305,76 +267,32 @@ class TrackWriter:
         if self._t_start is None:
             self._t_start = float(t[0])
             self._write_static(seconds_to_ns(float(t[0])))
-        agent, new_agents = self._agent_indices(batch)
-        starts = np.flatnonzero(np.r_[True, t[1:] != t[:-1]])
-        ns = np.round(t[starts] * 1e6).astype(np.int64) * 1000
-        frame_of_row = np.repeat(np.arange(len(starts)), np.diff(np.r_[starts, len(t)]))
-        key = frame_of_row.astype(np.int64) << 32 | agent.astype(np.int64)
-        order: np.ndarray | None = None
-        keep: np.ndarray | None = None
-        if len(key) > 1 and not bool((key[1:] > key[:-1]).all()):
-            # canonical order inside a time step (by agent index), duplicates dropped
-            order = np.argsort(key, kind="stable")
-            key = key[order]
-            dup = np.r_[False, key[1:] == key[:-1]]
-            if dup.any():
-                self._count_duplicates(batch, t, agent, order, dup)
-                keep = ~dup
-                order = order[keep]
-                key = key[keep]
-        pts = np.zeros(len(key), dtype=POINT_DTYPE)  # zeroed padding: reproducible bytes
-        for name in ("x", "y", "z", "vx", "vy", "heading"):
-            col = batch.column(name).to_numpy(zero_copy_only=False)
-            pts[name] = col if order is None else col[order]
-        pts["agent"] = agent if order is None else agent[order]
-        frame_sorted = key >> 32
-        starts = np.flatnonzero(np.r_[True, frame_sorted[1:] != frame_sorted[:-1]])
-        ends = np.r_[starts[1:], len(pts)]
-        raw = memoryview(pts.tobytes())
-        stride = POINT_DTYPE.itemsize
-        template = self._template
-        add = self._w.add_message
-        chan = self._ch[TRACKS_TOPIC]
-        sec_cache, nsec_cache = self._sec_cache, self._nsec_cache
-        if len(nsec_cache) > 200_000:
-            nsec_cache.clear()
-        if len(sec_cache) > 200_000:
-            sec_cache.clear()
-        join = b"".join
-        vlen = varint_cached
-        agents_chan = self._ch[AGENTS_TOPIC]
+        agent, new_agents = self._agents.indices(batch)
+
+        def duplicates(order: np.ndarray, dup: np.ndarray) -> None:
+            self._count_duplicates(batch, t, agent, order, dup)
+
+        states = frame_states(batch, t, agent, duplicates)
         view = self._view
-        if view is not None:  # messages wait in the viewer queue for the synchronous steps
-            add = view.queue_message
+        # messages wait in the viewer queue for the synchronous steps
+        add = self._w.add_message if view is None else view.queue_message
+        chan, agents_chan = self._ch[TRACKS_TOPIC], self._ch[AGENTS_TOPIC]
         next_agent = 0
-        for stamp, s0, s1 in zip(ns.tolist(), starts.tolist(), ends.tolist(), strict=True):
+        for stamp, data in self._clouds.messages(states):
             # register agents just before their first time step: the file stays in time order
             while next_agent < len(new_agents) and new_agents[next_agent][0] <= stamp:
                 add(agents_chan, *new_agents[next_agent])
                 next_agent += 1
-            sec, nsec = divmod(stamp, 1_000_000_000)
-            ts = sec_cache.get(sec)
-            if ts is None:
-                ts = sec_cache[sec] = b"\x08" + varint(sec)
-            if nsec:
-                nv = nsec_cache.get(nsec)
-                if nv is None:
-                    nv = nsec_cache[nsec] = b"\x10" + varint(nsec)
-                ts = ts + nv
-            data = raw[s0 * stride : s1 * stride]
-            add(
-                chan,
-                stamp,
-                join((template, b"\x0a", vlen(len(ts)), ts, b"\x32", vlen(len(data)), data)),
-            )
-        self._frames += len(starts)
+            add(chan, stamp, data)
+        pts = states.pts
+        self._frames += len(states.starts)
         self._rows_written += len(pts)
         if len(pts):
             self._lo = np.minimum(self._lo, [pts["x"].min(), pts["y"].min()])
             self._hi = np.maximum(self._hi, [pts["x"].max(), pts["y"].max()])
         if view is not None:
             xyz = np.column_stack([pts["x"], pts["y"], pts["z"]])
-            view.feed(ns[frame_sorted], pts["agent"], xyz)
+            view.feed(states.ns[states.frame], pts["agent"], xyz)
             view.drain(self._w.add_message)
 
     def _count_duplicates(
@@ -390,22 +308,17 @@ class TrackWriter:
         different state of the same id is another agent sharing its id or a conflicting
         sample: an error with ``on_bad="error"``, else counted as ``duplicate_agent_at_time``.
         """
-        differs = np.zeros(len(order), dtype=bool)
-        for name in ("x", "y", "z", "vx", "vy", "heading"):
-            col = batch.column(name).to_numpy(zero_copy_only=False)[order]
-            same = (col[1:] == col[:-1]) | (np.isnan(col[1:]) & np.isnan(col[:-1]))
-            differs[1:] |= ~same
-        conflict = dup & differs
+        conflict = conflicting(batch, order, dup)
         if conflict.any() and self._on_bad == "error":
             row = int(order[int(np.argmax(conflict))])
-            agent_id = self._agent_ids[int(agent[row])]
+            agent_id = self._agents.ids[int(agent[row])]
             raise IngestError(
                 f"{self.source.source_file}: agent {agent_id!r} has two different states at "
                 f"t = {float(t[row])!r} s (distinct agents sharing one id, or conflicting "
                 "samples: give an id column that tells them apart, or --on-bad skip keeps the "
                 "first and counts the rest)"
             )
-        self.count_dropped("repeated_state", int((dup & ~differs).sum()))
+        self.count_dropped("repeated_state", int((dup & ~conflict).sum()))
         self.count_dropped("duplicate_agent_at_time", int(conflict.sum()))
 
     def _write_static(self, stamp: int) -> None:
@@ -459,7 +372,7 @@ class TrackWriter:
                 "rows_written": str(self._rows_written),
                 "rows_dropped": str(sum(self._dropped.values())),
                 "frames": str(self._frames),
-                "agents": str(len(self._agent_kind)),
+                "agents": str(len(self._agents)),
                 "goals": str(self._goal_rows),
                 "clock": clock_kind(self._t_start),
                 **view_meta,
@@ -485,7 +398,7 @@ class TrackWriter:
             rows_read=self._rows_read,
             rows_written=self._rows_written,
             frames=self._frames,
-            agents=len(self._agent_kind),
+            agents=len(self._agents),
             dropped=dict(self._dropped),
             t_start=self._t_start,
             t_end=self._last_t,
@@ -495,7 +408,7 @@ class TrackWriter:
             self.path,
             self._rows_written,
             self._frames,
-            len(self._agent_kind),
+            len(self._agents),
             sum(self._dropped.values()),
         )
         return self.summary
