@@ -233,7 +233,8 @@ class FeatureStream:
             bound = min(bound, rs.origin + float(rs.last_t[alive].min()))
         ks = [int(self.pool["k"].min())] if len(self.pool) else []
         for w in self.waiting:  # final samples of open segments
-            k = w.arr["k"] if w.alive is None else w.arr["k"][w.alive]
+            rows = w.alive_rows()
+            k = w.arr["k"] if rows is None else w.arr["k"][rows]
             if len(k):
                 ks.append(int(k.min()))
         if ks:
@@ -309,17 +310,17 @@ class FeatureStream:
         done: list[Samples] = []
         still: list[_Waiting] = []
         for w in self.waiting:
-            closed = w.seg < limit[w.code]
+            closed = w.seg < limit[w.code]  # per run of one segment
             if w.alive is not None:
                 closed &= w.alive
-            n_closed = int(np.count_nonzero(closed))
+            n_closed = int(w.lengths[closed].sum())
             if n_closed == 0:
                 still.append(w)
                 continue
             if n_closed == w.n_alive:
-                done.append(w.arr if w.alive is None else w.arr.take(closed))
+                done.append(w.arr if w.alive is None else w.arr.take(w.rows(closed)))
                 continue
-            done.append(w.arr.take(closed))
+            done.append(w.arr.take(w.rows(closed)))
             w.alive = ~closed if w.alive is None else w.alive & ~closed
             w.n_alive -= n_closed
             if 2 * w.n_alive < len(w.arr):
@@ -335,25 +336,35 @@ class FeatureStream:
 
 
 class _Waiting:
-    """Final samples waiting for their segments to close; rows already handed on are masked
-    out (``alive``) and the array compacted once fewer than half remain, so each sample is
-    copied a bounded number of times however long its segment stays open."""
+    """Final samples waiting for their segments to close, as runs of one (agent, segment)
+    each (the samples come sorted by agent and time, so a segment's samples are contiguous):
+    whether a segment has closed is decided per run, not per sample. Runs already handed on
+    are masked out (``alive``) and the samples compacted once fewer than half remain, so each
+    sample is copied a bounded number of times however long its segment stays open."""
 
-    __slots__ = ("alive", "arr", "code", "n_alive", "seg")
+    __slots__ = ("alive", "arr", "code", "lengths", "n_alive", "seg")
 
     def __init__(self, arr: Samples) -> None:
         self.arr = arr
-        self.code = arr["code"]
-        self.seg = arr["seg"]
-        self.alive: np.ndarray | None = None
+        code, seg = arr["code"], arr["seg"]
+        starts = np.flatnonzero(np.r_[True, (code[1:] != code[:-1]) | (seg[1:] != seg[:-1])])
+        self.code, self.seg = code[starts], seg[starts]
+        self.lengths = np.diff(np.r_[starts, len(arr)])
+        self.alive: np.ndarray | None = None  # per run
         self.n_alive = len(arr)
+
+    def rows(self, runs: np.ndarray) -> np.ndarray:
+        """The sample mask of a run mask."""
+        out: np.ndarray = np.repeat(runs, self.lengths)
+        return out
+
+    def alive_rows(self) -> np.ndarray | None:
+        """The samples not handed on yet (None: all of them)."""
+        return None if self.alive is None else self.rows(self.alive)
 
     def compact(self) -> None:
         if self.alive is not None:
-            rows = np.flatnonzero(self.alive)
-            self.arr, self.code, self.seg = (
-                self.arr.take(rows),
-                self.code[rows],
-                self.seg[rows],
-            )
+            keep = self.alive
+            self.arr = self.arr.take(self.rows(keep))
+            self.code, self.seg, self.lengths = self.code[keep], self.seg[keep], self.lengths[keep]
             self.alive = None
