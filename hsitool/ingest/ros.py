@@ -21,7 +21,7 @@ or with a non-finite position.
 from __future__ import annotations
 
 import logging
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -326,31 +326,15 @@ def convert_ros(src: Path, out: Path, ctx: ConvertContext, params: RosIngest) ->
     ``fixed_frame`` defaults to ``map`` when the tf tree has it, else ``odom``, else the first
     message's frame.
     """
-    dataset, people_topics = params.dataset, params.people_topics
-    robot_topic, robot_frame = params.robot_topic, params.robot_frame
-    fixed_frame = params.fixed_frame
+    dataset = params.dataset
     run = params.run or (src.name if src.is_dir() else src.stem)
-    if robot_topic is not None and robot_frame is not None:
+    if params.robot_topic is not None and params.robot_frame is not None:
         raise InputError(src, "--robot-frame and --robot-topic exclude each other")
     with _open(src) as reader:
-        plan = plan_topics(src, reader, people_topics, robot_topic if robot_frame is None else None)
+        robot_topic = params.robot_topic if params.robot_frame is None else None
+        plan = plan_topics(src, reader, params.people_topics, robot_topic)
         tf, goal_obs, bad_tf = _tf_and_goals(src, reader, plan, params.on_bad)
-        if robot_frame is not None:
-            if plan.robot is not None:
-                plan.robot.role = ""
-            plan.robot = None
-        if plan.robot is None:
-            plan.robot_frame = robot_frame or next(
-                (f for f in ROBOT_FRAMES if tf.has_frame(f)), None
-            )
-        if plan.robot_frame is not None and not tf.has_frame(plan.robot_frame):
-            raise InputError(src, f"--robot-frame {plan.robot_frame}: not in the tf tree")
-        fixed = fixed_frame or next((f for f in ("map", "odom") if tf.has_frame(f)), None)
-        if plan.robot_frame is not None and robot_frame is None:  # a default: may not apply
-            problem = _robot_tf_problem(tf, plan.robot_frame, fixed)
-            if problem:
-                log.warning("%s: no robot agent (%s)", src, problem)
-                plan.robot_frame = None
+        fixed = _choose_frames(src, plan, tf, params)
         frames = FixedFrame(tf, fixed, src, on_bad=params.on_bad)
         goals = _goal_table(goal_obs, frames, ctx.goals)
         source = SourceInfo(dataset=dataset, source_file=src.name, converter="ros", run=run)
@@ -377,41 +361,58 @@ def convert_ros(src: Path, out: Path, ctx: ConvertContext, params: RosIngest) ->
     return writer.summary
 
 
-def _stream(
-    src: Path,
-    reader: AnyReader,
-    plan: TopicPlan,
-    frames: FixedFrame,
-    rows: _Rows,
-    ctx: ConvertContext,
-) -> None:
-    """Second pass: person and robot messages in time order, through the reorder buffer."""
-    assert frames.writer is not None
-    track = None
-    if plan.robot_frame is not None:
-        try:
-            track = FrameTrack(frames.tf, plan.robot_frame)
-        except TfMissing as err:
-            raise InputError(src, str(err)) from err
+def _choose_frames(src: Path, plan: TopicPlan, tf: TfBuffer, params: RosIngest) -> str | None:
+    """The robot's source (its topic, else the tf chain to its base frame: ``plan``) and the
+    fixed frame: ``--fixed-frame``, else map or odom when the tf tree has them (else None: the
+    first message's frame)."""
+    robot_frame = params.robot_frame
+    if robot_frame is not None:
+        if plan.robot is not None:
+            plan.robot.role = ""
+        plan.robot = None
+    if plan.robot is None:
+        plan.robot_frame = robot_frame or next((f for f in ROBOT_FRAMES if tf.has_frame(f)), None)
+    if plan.robot_frame is not None and not tf.has_frame(plan.robot_frame):
+        raise InputError(src, f"--robot-frame {plan.robot_frame}: not in the tf tree")
+    fixed = params.fixed_frame or next((f for f in ("map", "odom") if tf.has_frame(f)), None)
+    if plan.robot_frame is not None and robot_frame is None:  # a default: may not apply
+        _check_default_robot_frame(src, plan, tf, fixed)
+    return fixed
+
+
+def _check_default_robot_frame(src: Path, plan: TopicPlan, tf: TfBuffer, fixed: str | None) -> None:
+    """No robot (a warning) when the default base frame cannot be placed in ``fixed``."""
+    assert plan.robot_frame is not None
+    problem = _robot_tf_problem(tf, plan.robot_frame, fixed)
+    if problem:
+        log.warning("%s: no robot agent (%s)", src, problem)
+        plan.robot_frame = None
+
+
+def _robot_from_tf(
+    src: Path, frames: FixedFrame, frame: str | None
+) -> Callable[[float], list[Seen]]:
+    """The robot's states from the tf chain to ``frame`` (none when None): a function giving
+    those not yet taken at stamps up to ``t``, each the frame's origin."""
+    if frame is None:
+        return lambda _t: []
+    try:
+        track = FrameTrack(frames.tf, frame)
+    except TfMissing as err:
+        raise InputError(src, str(err)) from err
     origin = Observed(
-        plan.robot_frame or "",
+        frame,
         ["robot"],
         np.zeros((1, 3)),
         np.full((1, 3), np.nan),
         np.array([[0.0, 0.0, 0.0, 1.0]]),
     )
+    tf_name = f"tf {frame}"
+    return lambda t: [Seen(origin, s, "", "robot", tf_name) for s in track.until(t).tolist()]
 
-    pending: list[Seen] = []  # a block of messages, transformed together
 
-    def robot_until(t: float) -> None:
-        if track is not None:
-            tf_name = f"tf {plan.robot_frame}"
-            pending.extend(Seen(origin, s, "", "robot", tf_name) for s in track.until(t).tolist())
-
-    def transform_pending() -> None:
-        rows.add(frames.states(pending))
-        pending.clear()
-
+def _announce(src: Path, plan: TopicPlan) -> bool:
+    """Warn of several person topics and of id-less PoseArrays; whether there are several."""
     multi = len(plan.people) > 1
     if multi:
         log.warning(
@@ -424,15 +425,37 @@ def _stream(
     generic = [t.name for t in plan.people if t.msgtype == "geometry_msgs/msg/PoseArray"]
     if generic:
         log.warning("%s: PoseArray %s has no ids: ids by tracker order", src, ", ".join(generic))
-    topics = [*plan.people, *([plan.robot] if plan.robot else [])]
-    rows.topics = ", ".join(
-        [f"{t.name} ({t.msgtype})" for t in topics]
-        + ([f"tf {plan.robot_frame}"] if plan.robot_frame is not None else [])
-    )
-    total = max(1, sum(t.count for t in topics))
-    step = max(1, total // 100)
+    return multi
+
+
+def _seen(topic: Topic, msg: Any, t: float, multi: bool) -> list[Seen]:
+    """The agents of one message; with several person topics, ids prefixed by the topic."""
+    kind = "robot" if topic.role == "robot" else "human"
+    prefix = f"{id_part(topic.name.lstrip('/'))}." if multi and kind == "human" else ""
+    observed = extract(topic.msgtype, msg, topic.name)
+    return [Seen(obs, t, prefix, kind, topic.name) for obs in observed]
+
+
+def _stream(
+    src: Path,
+    reader: AnyReader,
+    plan: TopicPlan,
+    frames: FixedFrame,
+    rows: _Rows,
+    ctx: ConvertContext,
+) -> None:
+    """Second pass: person and robot messages in time order, through the reorder buffer."""
     from hsitool.ingest.convert import input_bytes
 
+    assert frames.writer is not None
+    robot_until = _robot_from_tf(src, frames, plan.robot_frame)
+    pending: list[Seen] = []  # a block of messages, transformed together
+    multi = _announce(src, plan)
+    topics = [*plan.people, *([plan.robot] if plan.robot else [])]
+    robot_tf = [f"tf {plan.robot_frame}"] if plan.robot_frame is not None else []
+    rows.topics = ", ".join([f"{t.name} ({t.msgtype})" for t in topics] + robot_tf)
+    total = max(1, sum(t.count for t in topics))
+    step = max(1, total // 100)
     size = input_bytes(src)
     for done, (topic, recv_t, conn, raw) in enumerate(_messages(src, reader, topics), 1):
         if ctx.advance is not None and done % step == 0:
@@ -443,15 +466,11 @@ def _stream(
             frames.drop("undecodable_message", 1)
             continue
         t = stamp_of(msg) or recv_t
-        robot_until(t)
-        kind = "robot" if topic.role == "robot" else "human"
-        prefix = f"{id_part(topic.name.lstrip('/'))}." if multi and kind == "human" else ""
-        pending.extend(
-            Seen(obs, t, prefix, kind, topic.name)
-            for obs in extract(topic.msgtype, msg, topic.name)
-        )
+        pending += robot_until(t)
+        pending += _seen(topic, msg, t, multi)
         if len(pending) >= BLOCK_MESSAGES:
-            transform_pending()
-    robot_until(np.inf)
-    transform_pending()
+            rows.add(frames.states(pending))
+            pending.clear()
+    pending += robot_until(np.inf)
+    rows.add(frames.states(pending))
     rows.flush()

@@ -322,14 +322,10 @@ def understood() -> str:
     return ", ".join(t.replace("/msg/", "/") for t in PERSON_TYPES)
 
 
-def plan_topics(
-    src: Path, reader: AnyReader, people: Sequence[str], robot_topic: str | None
-) -> TopicPlan:
-    topics = {
-        name: Topic(name, str(info.msgtype), int(info.msgcount), list(info.connections))
-        for name, info in reader.topics.items()
-    }
-    plan = TopicPlan(all=list(topics.values()))
+def _wanted(
+    src: Path, topics: dict[str, Topic], people: Sequence[str], plan: TopicPlan
+) -> set[str]:
+    """The ``--people-topic`` names (a leading ``/`` added), each a person topic of the bag."""
     wanted = {t if t.startswith("/") else "/" + t for t in people}
     for name in sorted(wanted):
         topic = topics.get(name)
@@ -339,20 +335,74 @@ def plan_topics(
             raise InputError(
                 src, f"topic {name} has type {topic.msgtype}: not a person type ({understood()})"
             )
+    return wanted
+
+
+def _is_people(topic: Topic, wanted: set[str]) -> bool:
+    """A person topic: one of ``wanted``, else by type (generic types: by name too)."""
+    t = topic.msgtype
+    if wanted:
+        return topic.name in wanted
+    return t in PERSON_TYPES or (t in GENERIC_PERSON_TYPES and is_person_topic(topic.name, t))
+
+
+def _persons_over_bodies(people: list[Topic]) -> list[Topic]:
+    """ROS4HRI ids lists: the persons' when there are any (bodies are parts of persons)."""
+    hri = [t for t in people if t.msgtype == HRI_IDS]
+    if any("/persons/" in t.name for t in hri):
+        return [t for t in people if t not in hri or "/persons/" in t.name]
+    return people
+
+
+def _by_role(plan: TopicPlan, wanted: set[str]) -> None:
+    """tf, person and goal topics of ``plan.all``, with their roles."""
     for topic in plan.all:
-        t = topic.msgtype
-        if t == TF_TYPE:
+        if topic.msgtype == TF_TYPE:
             plan.tf.append(topic)
-        elif wanted:
-            if topic.name in wanted:
-                plan.people.append(topic)
-        elif t in PERSON_TYPES or (t in GENERIC_PERSON_TYPES and is_person_topic(topic.name, t)):
+        elif _is_people(topic, wanted):
             plan.people.append(topic)
-        if t in GOAL_TYPES and is_goal_topic(topic.name):
+        if topic.msgtype in GOAL_TYPES and is_goal_topic(topic.name):
             plan.goals.append(topic)
-    hri = [t for t in plan.people if t.msgtype == HRI_IDS]
-    if not wanted and any("/persons/" in t.name for t in hri):  # bodies are parts of persons
-        plan.people = [t for t in plan.people if t not in hri or "/persons/" in t.name]
+    if not wanted:
+        plan.people = _persons_over_bodies(plan.people)
+    for role, chosen in (("people", plan.people), ("goal", plan.goals), ("tf", plan.tf)):
+        for topic in chosen:
+            topic.role = role
+
+
+def _robot(
+    src: Path, topics: dict[str, Topic], plan: TopicPlan, robot_topic: str | None
+) -> Topic | None:
+    """``--robot-topic`` (a robot type), else the preferred robot type's busiest topic."""
+    if robot_topic is None:
+        candidates = [
+            t
+            for t in plan.all
+            if t.msgtype in ROBOT_TYPES and not is_goal_topic(t.name) and t.role == ""
+        ]
+        order = list(ROBOT_TYPES)
+        candidates.sort(key=lambda t: (order.index(t.msgtype), -t.count, t.name))
+        return candidates[0] if candidates else None
+    name = robot_topic if robot_topic.startswith("/") else "/" + robot_topic
+    chosen = topics.get(name)
+    if chosen is None or chosen.msgtype not in ROBOT_TYPES:
+        what = "no such topic" if chosen is None else f"type {chosen.msgtype}"
+        raise InputError(
+            src, f"--robot-topic {name}: {what} (robot types: {', '.join(ROBOT_TYPES)})"
+        )
+    return chosen
+
+
+def plan_topics(
+    src: Path, reader: AnyReader, people: Sequence[str], robot_topic: str | None
+) -> TopicPlan:
+    """Which topics of the bag give people, the robot, goals and tf (each with its role)."""
+    topics = {
+        name: Topic(name, str(info.msgtype), int(info.msgcount), list(info.connections))
+        for name, info in reader.topics.items()
+    }
+    plan = TopicPlan(all=list(topics.values()))
+    _by_role(plan, _wanted(src, topics, people, plan))
     if not plan.people:
         raise InputError(
             src,
@@ -361,30 +411,7 @@ def plan_topics(
             "topic named people/person/human/track/leg/agent, hri_msgs/IdsList on "
             "/humans/persons/tracked; choose with --people-topic)",
         )
-    for topic in plan.people:
-        topic.role = "people"
-    for topic in plan.goals:
-        topic.role = "goal"
-    for topic in plan.tf:
-        topic.role = "tf"
-    if robot_topic is not None:
-        name = robot_topic if robot_topic.startswith("/") else "/" + robot_topic
-        chosen = topics.get(name)
-        if chosen is None or chosen.msgtype not in ROBOT_TYPES:
-            what = "no such topic" if chosen is None else f"type {chosen.msgtype}"
-            raise InputError(
-                src, f"--robot-topic {name}: {what} (robot types: {', '.join(ROBOT_TYPES)})"
-            )
-        plan.robot = chosen
-    else:
-        candidates = [
-            t
-            for t in plan.all
-            if t.msgtype in ROBOT_TYPES and not is_goal_topic(t.name) and t.role == ""
-        ]
-        order = list(ROBOT_TYPES)
-        candidates.sort(key=lambda t: (order.index(t.msgtype), -t.count, t.name))
-        plan.robot = candidates[0] if candidates else None
+    plan.robot = _robot(src, topics, plan, robot_topic)
     if plan.robot is not None:
         plan.robot.role = "robot"
     return plan

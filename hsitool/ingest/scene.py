@@ -231,15 +231,7 @@ class SceneEncoder:
         rows[:, 2] = body >> 7
         rows[:, 3 : 3 + ts_w] = ts_pad[step_of]
         rows[:, 3 + ts_w :] = self._padded()[agents]
-        # drawn positions on a 1/1024 m (~1 mm) grid: short mantissas, a third smaller after zstd
-        xyz = np.round(np.concatenate([st.xyz for st in steps]) * _SCENE_GRID) / _SCENE_GRID + 0.0
-        r = np.arange(len(agents))[:, None]
-        for slot, dz in ((0, PERSON_HEIGHT_M / 2), (1, _LABEL_Z_M)):
-            base = 3 + ts_w + self._off[agents, slot]
-            for axis, shift in ((0, 0), (1, 9), (2, 18)):
-                vals = xyz[:, axis] + (dz if axis == 2 else 0.0)
-                raw = vals.astype("<f8").view(np.uint8).reshape(-1, 8)
-                rows[r, (base + shift)[:, None] + np.arange(8)] = raw
+        self._place(rows, np.concatenate([st.xyz for st in steps]), agents, 3 + ts_w)
         valid = np.concatenate(
             [
                 np.arange(3) < (1 + vlen)[:, None],
@@ -260,6 +252,19 @@ class SceneEncoder:
             entities = blob[starts[b0] : ends[b1 - 1]] if b1 > b0 else b""
             msgs.append(self._deletions(st, ts_list[i]) + entities)
         return msgs
+
+    def _place(self, rows: np.ndarray, xyz: np.ndarray, agents: np.ndarray, start: int) -> None:
+        """Write the cube's and the label's positions into the entity rows (templates at
+        column ``start``), on a 1/1024 m (~1 mm) grid: short mantissas, a third smaller after
+        zstd."""
+        xyz = np.round(xyz * _SCENE_GRID) / _SCENE_GRID + 0.0
+        r = np.arange(len(agents))[:, None]
+        for slot, dz in ((0, PERSON_HEIGHT_M / 2), (1, _LABEL_Z_M)):
+            base = start + self._off[agents, slot]
+            for axis, shift in ((0, 0), (1, 9), (2, 18)):
+                vals = xyz[:, axis] + (dz if axis == 2 else 0.0)
+                raw = vals.astype("<f8").view(np.uint8).reshape(-1, 8)
+                rows[r, (base + shift)[:, None] + np.arange(8)] = raw
 
     def _deletions(self, step: SyncStep, ts: bytes) -> bytes:
         """Deletions (by id, type MATCHING_ID = 0) of the agents that left before ``step``."""

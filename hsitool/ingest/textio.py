@@ -171,37 +171,32 @@ def _rejected(values: Sequence[str], dtype: pa.DataType, first_only: bool) -> li
     return sorted(out)
 
 
-def _diagnose(
-    raw: bytes,
-    first_line: int,
-    names: Sequence[str],
-    types: dict[str, pa.DataType],
-    parse_opts: pcsv.ParseOptions,
-    first_only: bool,
-) -> list[tuple[int, str, str, str]]:
-    """Find bad lines: (line, reason, field, message) for each, in file order.
+Bad = tuple[int, str, str, str]  # (file line, reason, field, message)
 
-    The judge is pyarrow itself: the lines are parsed as text (field counts, quoting as
-    pyarrow sees them), then each numeric column's values are converted by pyarrow's CSV
-    reader, bisecting to the rejected ones; so a line is bad exactly when pyarrow rejects it.
-    """
-    out: list[tuple[int, str, str, str]] = []
-    parts = raw.split(b"\n")
+
+def _decodable(raw: bytes, first_line: int, name: str) -> tuple[list[Bad], list[int], list[bytes]]:
+    """(undecodable lines, file line of each other non-empty line, those lines)."""
+    out: list[Bad] = []
     rows: list[int] = []  # file line of each non-empty line, in order (= pyarrow's rows)
     text_lines: list[bytes] = []
-    for i, data in enumerate(parts):
+    for i, data in enumerate(raw.split(b"\n")):
         text = data.rstrip(b"\r")
         if not text:
             continue
         try:
             text.decode("utf-8")
         except UnicodeDecodeError:
-            out.append((first_line + i, "undecodable_line", names[0], "not UTF-8 text"))
+            out.append((first_line + i, "undecodable_line", name, "not UTF-8 text"))
             continue
         rows.append(first_line + i)
         text_lines.append(data)
-    if not text_lines:  # every line undecodable: nothing for pyarrow to judge
-        return out
+    return out, rows, text_lines
+
+
+def _as_text(
+    text_lines: list[bytes], names: Sequence[str], parse_opts: pcsv.ParseOptions
+) -> tuple[pa.Table, dict[int, tuple[int, int]]]:
+    """The lines parsed as text, and the rows with a wrong field count (expected, actual)."""
     structural: dict[int, tuple[int, int]] = {}
 
     def invalid(row: pcsv.InvalidRow) -> str:
@@ -223,6 +218,27 @@ def _diagnose(
             column_types=dict.fromkeys(names, pa.string()), strings_can_be_null=False
         ),
     )
+    return table, structural
+
+
+def _diagnose(
+    raw: bytes,
+    first_line: int,
+    names: Sequence[str],
+    types: dict[str, pa.DataType],
+    parse_opts: pcsv.ParseOptions,
+    first_only: bool,
+) -> list[Bad]:
+    """Find bad lines: (line, reason, field, message) for each, in file order.
+
+    The judge is pyarrow itself: the lines are parsed as text (field counts, quoting as
+    pyarrow sees them), then each numeric column's values are converted by pyarrow's CSV
+    reader, bisecting to the rejected ones; so a line is bad exactly when pyarrow rejects it.
+    """
+    out, rows, text_lines = _decodable(raw, first_line, names[0])
+    if not text_lines:  # every line undecodable: nothing for pyarrow to judge
+        return out
+    table, structural = _as_text(text_lines, names, parse_opts)
     for idx, (expected, actual) in structural.items():
         kind = "truncated_line" if actual < expected else "extra_fields"
         missing = names[min(actual, len(names) - 1)]
@@ -230,19 +246,28 @@ def _diagnose(
         line = rows[idx] if 0 <= idx < len(rows) else rows[-1]
         out.append((line, kind, missing, f"expected {expected} fields, found {actual}"))
     good_rows = [r for i, r in enumerate(rows) if i not in structural]
+    return sorted(out + _non_numeric(table, types, good_rows, first_only))
+
+
+def _non_numeric(
+    table: pa.Table, types: dict[str, pa.DataType], rows: list[int], first_only: bool
+) -> list[Bad]:
+    """The lines (``rows``: file line of each row of ``table``) whose value of a numeric column
+    pyarrow rejects, one entry per line (its first such column)."""
+    out: list[Bad] = []
     seen: set[int] = set()
-    for name in names:
+    for name in table.column_names:
         dtype = types.get(name)
         if dtype is None or not (pa.types.is_floating(dtype) or pa.types.is_integer(dtype)):
             continue
         values = table.column(name).to_pylist()
         for i in _rejected(values, dtype, first_only):
-            if i >= len(good_rows) or good_rows[i] in seen:
+            if i >= len(rows) or rows[i] in seen:
                 continue
-            seen.add(good_rows[i])
+            seen.add(rows[i])
             what = "an integer" if pa.types.is_integer(dtype) else "a number"
-            out.append((good_rows[i], "non_numeric", name, f"not {what}: {values[i][:40]!r}"))
-    return sorted(out)
+            out.append((rows[i], "non_numeric", name, f"not {what}: {values[i][:40]!r}"))
+    return out
 
 
 def _parse_block(
@@ -315,12 +340,18 @@ def iter_blocks(
     """
     whitespace = delimiter == WHITESPACE
     delim = "," if whitespace else delimiter
-    read_opts = pcsv.ReadOptions(column_names=list(names), use_threads=True)
-    parse_opts = pcsv.ParseOptions(delimiter=delim, quote_char='"' if quoting else False)
-    conv_opts = pcsv.ConvertOptions(
-        column_types={k: v for k, v in types.items() if k in include},
-        include_columns=list(include),
-        strings_can_be_null=False,
+    parser = _BlockParser(
+        path=path,
+        names=names,
+        types={k: v for k, v in types.items() if k in include},
+        on_bad=on_bad,
+        read_opts=pcsv.ReadOptions(column_names=list(names), use_threads=True),
+        parse_opts=pcsv.ParseOptions(delimiter=delim, quote_char='"' if quoting else False),
+        conv_opts=pcsv.ConvertOptions(
+            column_types={k: v for k, v in types.items() if k in include},
+            include_columns=list(include),
+            strings_can_be_null=False,
+        ),
     )
     empty = pa.table({n: pa.array([], type=types.get(n, pa.string())) for n in include})
     line = first_line
@@ -332,31 +363,59 @@ def iter_blocks(
             raw = _WS_RUNS.sub(b",", _WS_EDGES.sub(b"", raw.replace(b"\r", b"")))
         block = Block(path=path, table=empty, first_line=line, raw=raw)
         block.bad.update(cut)
-        try:
-            if raw.strip():
-                block.table = _parse_block(raw, read_opts, parse_opts, conv_opts)
-        except (pa.ArrowInvalid, pa.ArrowTypeError) as err:
-            kept = {k: v for k, v in types.items() if k in include}
-            bad = _diagnose(raw, line, names, kept, parse_opts, first_only=on_bad == "error")
-            if not bad:
-                raise InputError(path, f"cannot parse ({err})", line=line) from err
-            if on_bad == "error":
-                bad_line, _reason, fname, msg = bad[0]
-                raise InputError(path, msg, line=bad_line, field=fname) from err
-            drop = {b[0] for b in bad}
-            block.bad.update(b[1] for b in bad)
-            parts = raw.split(b"\n")
-            block.lines = [line + i for i in range(len(parts)) if line + i not in drop]
-            block.raw = b"\n".join(parts[n - line] for n in block.lines)
-            try:
-                if block.raw.strip():
-                    block.table = _parse_block(block.raw, read_opts, parse_opts, conv_opts)
-            except (pa.ArrowInvalid, pa.ArrowTypeError) as err2:
-                raise InputError(path, f"cannot parse ({err2})", line=line) from err2
+        parser.parse(block)
         yield block
         line += n_lines
         if advance is not None:
             advance(consumed)
+
+
+@dataclass(frozen=True)
+class _BlockParser:
+    """pyarrow's parse of the blocks of one file; bad lines named (``on_bad="error"``) or
+    removed and counted by reason (``skip``)."""
+
+    path: Path
+    names: Sequence[str]
+    types: dict[str, pa.DataType]  # of the included columns
+    on_bad: str
+    read_opts: pcsv.ReadOptions
+    parse_opts: pcsv.ParseOptions
+    conv_opts: pcsv.ConvertOptions
+
+    def _table(self, raw: bytes) -> pa.Table:
+        return _parse_block(raw, self.read_opts, self.parse_opts, self.conv_opts)
+
+    def parse(self, block: Block) -> None:
+        """``block.table`` from ``block.raw`` (left empty for a block of blank lines)."""
+        try:
+            if block.raw.strip():
+                block.table = self._table(block.raw)
+            return
+        except (pa.ArrowInvalid, pa.ArrowTypeError) as err:
+            self._drop_bad_lines(block, err)
+        try:
+            if block.raw.strip():
+                block.table = self._table(block.raw)
+        except (pa.ArrowInvalid, pa.ArrowTypeError) as err2:
+            raise InputError(self.path, f"cannot parse ({err2})", line=block.first_line) from err2
+
+    def _drop_bad_lines(self, block: Block, err: Exception) -> None:
+        """The lines pyarrow rejects: the first raises with ``error``; with ``skip`` they are
+        removed from ``block.raw`` (``block.lines`` keeps the file lines of the others)."""
+        line, raw = block.first_line, block.raw
+        first_only = self.on_bad == "error"
+        bad = _diagnose(raw, line, self.names, self.types, self.parse_opts, first_only=first_only)
+        if not bad:
+            raise InputError(self.path, f"cannot parse ({err})", line=line) from err
+        if self.on_bad == "error":
+            bad_line, _reason, fname, msg = bad[0]
+            raise InputError(self.path, msg, line=bad_line, field=fname) from err
+        drop = {b[0] for b in bad}
+        block.bad.update(b[1] for b in bad)
+        parts = raw.split(b"\n")
+        block.lines = [line + i for i in range(len(parts)) if line + i not in drop]
+        block.raw = b"\n".join(parts[n - line] for n in block.lines)
 
 
 def time_order_mask(
