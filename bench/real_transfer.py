@@ -5,7 +5,8 @@ scenario 5, the Qualisys export) and the simulator's robot scenario this script 
 features once (ingest as tests/causal/test_predict_real_data.py, goals auto), discovers one
 graph per set on predict's training blocks (``train_fraction`` 0.7, as ``pipeline``;
 ``--resamples 0``, gpdc-fast, strength floor 0: the floors are applied afterwards, which is
-what ``--min-strength`` does with one run) and then predicts
+what ``--min-strength`` does with one run; floor -1: discover's default selection) and then
+predicts
 
 - in domain: each set's own split (causal vs non-causal, persistence, constant velocity);
 - transfer: ``predict TARGET --train SOURCE`` with the source's graph, for the pairs below;
@@ -77,6 +78,8 @@ SETS: dict[str, tuple[str | Path, dict[str, Any], dict[str, Any]]] = {
     "thor_magni_sc5": (MAGNI_CSV, {**_MAGNI, "run": "sc5"}, {"median_window": 3}),
     "magni_west": ("magni:west", {**_MAGNI, "run": "sc5-west"}, {"median_window": 3}),
     "magni_east": ("magni:east", {**_MAGNI, "run": "sc5-east"}, {"median_window": 3}),
+    "magni_alone": ("magni:alone", {**_MAGNI, "run": "sc5-alone"}, {"median_window": 3}),
+    "magni_hri": ("magni:hri", {**_MAGNI, "run": "sc5-hri"}, {"median_window": 3}),
     "qualisys": (REAL / "qualisys" / "Measurement1.tsv", {}, {}),
     # the simulator's own goals (mined ones would include the robot's patrol ends)
     "sim_robot": ("sim:0:0", {}, {"scenario": "moving-obstacles", "rate": 5.0, "goals": "log"}),
@@ -93,6 +96,7 @@ PAIRS = [
     ("seq_eth", "zara01"),
     ("zara01", "seq_hotel"),
     ("magni_west", "magni_east"),
+    ("magni_alone", "magni_hri"),
     ("sim_robot", "sim_no_robot"),
 ]
 #: graphs needed: the in-domain sets and the transfer sources
@@ -109,11 +113,17 @@ def _load() -> float:
 
 
 def _magni_part(out: Path, side: str) -> Path:
-    """THÖR-MAGNI rows of the tracklets whose mean x lies west / east of the median."""
+    """THÖR-MAGNI rows of the tracklets whose mean x lies west / east of the median, or of
+    the visitors alone (``alone``: role Visitors-Alone) / meeting the robot (``hri``)."""
     import pyarrow.compute as pc
     import pyarrow.csv as pcsv
 
     t = pcsv.read_csv(MAGNI_CSV)
+    if side in ("alone", "hri"):
+        role = "Visitors-Alone" if side == "alone" else "Visitors-Alone HRI"
+        dst = out / f"magni_{side}.csv"
+        pcsv.write_csv(t.filter(pc.equal(t["data_label"], role)), dst)
+        return dst
     ids = t["tracklet_id"].to_numpy()
     x = t["x"].to_numpy()
     _, inv = np.unique(ids, return_inverse=True)
@@ -162,19 +172,25 @@ def features(work: Path, name: str) -> Path:
     return fdir
 
 
-def graph_for(work: Path, name: str, tau_max: int, seed: int = 0) -> tuple[Any, dict[str, Any]]:
-    """The set's graph on predict's training blocks, strength floor 0 (read back when built)."""
+def graph_for(
+    work: Path, name: str, tau_max: int, seed: int = 0, *, default: bool = False
+) -> tuple[Any, dict[str, Any]]:
+    """The set's graph on predict's training blocks, strength floor 0 (or, ``default``, with
+    discover's default selection: resamples, floor, frequency); read back when built."""
     from hsitool.causal import CausalGraph, run_discover
     from hsitool.causal.params import DiscoverParams
 
-    gdir = work / name / f"g_tau{tau_max}_s{seed}"
+    gdir = work / name / (f"g_default_tau{tau_max}" if default else f"g_tau{tau_max}_s{seed}")
     info_path = gdir / "cost.json"
     if info_path.is_file():
         return CausalGraph.read(gdir / "graph.json"), json.loads(info_path.read_text())
     fdir = features(work, name)
-    prm = DiscoverParams(
-        tau_max=tau_max, resamples=0, min_strength=0.0, train_fraction=0.7, seed=seed
-    )
+    if default:
+        prm = DiscoverParams(tau_max=tau_max, train_fraction=0.7, seed=seed)
+    else:
+        prm = DiscoverParams(
+            tau_max=tau_max, resamples=0, min_strength=0.0, train_fraction=0.7, seed=seed
+        )
     cpu, wall, load = _cpu(), time.perf_counter(), _load()
     g = run_discover(fdir, gdir, prm)
     info = {
@@ -302,8 +318,33 @@ def run(work: Path, floors: list[float], taus: list[int], only: list[str] | None
                 src = SETS[source][0]
                 if isinstance(src, Path) and not src.is_file():
                     continue
-                g, _ = graph_for(work, source, tau)
-                gf = floored(g, floor)
+                if floor < 0:  # discover's defaults (stability selection, its floor)
+                    gf, gcost = graph_for(work, source, tau, default=True)
+                    gkey = f"graph|{source}|tau{tau}|default"
+                    if gkey not in done:
+                        done.add(gkey)
+                        _append(
+                            results,
+                            {
+                                "key": gkey,
+                                "set": source,
+                                "tau_max": tau,
+                                "links": [
+                                    [x.source, x.target, x.lag, x.strength, x.confidence]
+                                    for x in gf.links
+                                ],
+                                "selection": {
+                                    k: v
+                                    for k, v in gf.params["selection"].items()
+                                    if k != "left_out"
+                                },
+                                "left_out": gf.params["selection"]["left_out"],
+                                "cost": gcost,
+                            },
+                        )
+                else:
+                    g, _ = graph_for(work, source, tau)
+                    gf = floored(g, floor)
                 tag = f"{source}_floor{floor}_tau{tau}"
                 print(f"{time.strftime('%H:%M:%S')} {key} (load {_load():.1f})", flush=True)
                 out = predict_run(work, gf, test, train, tag, keep_traces=True)
@@ -347,6 +388,10 @@ def paired_tau(
     people = m["person"].dropna().unique()
     out: dict[str, Any] = {"n_common": len(m) // max(1, len(names)), "variables": {}}
     draws = [rng.choice(len(people), len(people)) for _ in range(resamples)]
+    means: dict[str, list[tuple[float, float, float, np.ndarray]]] = {
+        "causal": [],
+        "non_causal": [],
+    }
     for v in names:
         d = m[m["variable"] == v]
         y = d["actual_1"].to_numpy()
@@ -365,13 +410,68 @@ def paired_tau(
             sy = np.array([y[idx[p]].sum() for p in people])
             point = (s2.sum() - s1.sum()) / sy.sum()
             reps = [(s2[k].sum() - s1[k].sum()) / sy[k].sum() for k in draws]
+            means[fam].append((point, s1.sum() / sy.sum(), s2.sum() / sy.sum(), np.array(reps)))
             row[fam] = {
                 "tau1": s1.sum() / sy.sum(),
                 "tau2": s2.sum() / sy.sum(),
                 "diff": [point, *np.percentile(reps, [2.5, 97.5]).tolist()],
             }
         out["variables"][v] = row
+    out["mean"] = {}
+    for fam, items in means.items():
+        reps = np.mean([r for *_, r in items], axis=0)
+        out["mean"][fam] = {
+            "tau1": float(np.mean([a for _, a, _, _ in items])),
+            "tau2": float(np.mean([b for _, _, b, _ in items])),
+            "diff": [
+                float(np.mean([p for p, *_ in items])),
+                *np.percentile(reps, [2.5, 97.5]).tolist(),
+            ],
+        }
     return out
+
+
+def tau_table(work: Path) -> str:
+    """One row per run with tau_max 1 and 2: lag-2 links, the paired tau 2 - tau 1 change."""
+    rows = [json.loads(line) for line in (work / "results.jsonl").read_text().splitlines()]
+    graphs = {r["key"]: r for r in rows if r["key"].startswith("graph")}
+    preds = [r for r in rows if r["key"].startswith("predict") and r["tau_max"] == 2]
+    out = [
+        "",
+        "| set | floor | lag-2 links kept | theta_g causal tau 2 - tau 1 | d_g | v | mean causal "
+        "tau 1 / tau 2 | mean causal tau 2 - tau 1 | mean non-causal tau 2 - tau 1 |",
+        "|---" * 9 + "|",
+    ]
+    for r in sorted(preds, key=lambda r: (r["transfer"], r["source"], r["test"], -r["floor"])):
+        if r["floor"] < 0:
+            continue
+        g2 = graphs.get(f"graph|{r['source']}|tau2", {})
+        lag2 = [
+            x for x in g2.get("links", []) if x["lag"] == 2 and abs(x["strength"]) >= r["floor"]
+        ]
+        try:
+            pt = paired_tau(work, r["source"], r["test"], r["floor"])
+        except FileNotFoundError:
+            continue
+        name = f"{r['source']} -> {r['test']}" if r["transfer"] else r["source"]
+        cells = []
+        names = list(pt["variables"])
+        usual = sorted(names) == ["d_g", "theta_g", "v"]
+        for v in ("theta_g", "d_g", "v") if usual else names:
+            d = pt["variables"][v]["causal"]["diff"]
+            cell = _cell({"same_model": False, "difference": d, "fallback": {}})
+            cells.append(cell if usual else f"{v}: {cell}")
+        mc, mn = pt["mean"]["causal"], pt["mean"]["non_causal"]
+        out.append(
+            f"| {name} | {r['floor']} | {len(lag2)} of 6 | "
+            + " | ".join(cells[:3])
+            + f" | {mc['tau1']:.4f} / {mc['tau2']:.4f} | "
+            + _cell({"same_model": False, "difference": mc["diff"], "fallback": {}})
+            + " | "
+            + _cell({"same_model": False, "difference": mn["diff"], "fallback": {}})
+            + " |"
+        )
+    return "\n".join(out)
 
 
 def _f(x: list[float] | None) -> str:
@@ -389,6 +489,56 @@ def _note(d: dict[str, Any]) -> str:
     return win + (f" ({', '.join(fb)} = persistence)" if fb else "")
 
 
+def _cell(d: dict[str, Any]) -> str:
+    """A variable's paired difference: ``same`` for one model, bold when 0 is outside."""
+    if d["same_model"]:
+        return "same"
+    v, lo, hi = d["difference"]
+    text = f"{v:+.4f} [{lo:+.4f}, {hi:+.4f}]"
+    if hi < 0 or lo > 0:
+        text = f"**{text}**"
+    fb = [k for k, x in d["fallback"].items() if x]
+    mark = {"causal": "c", "non_causal": "n"}
+    return text + (" P:" + "".join(mark[k] for k in fb) if fb else "")
+
+
+def compact(work: Path) -> str:
+    """One row per run: per-variable paired differences, the means and the baselines."""
+    rows = [json.loads(line) for line in (work / "results.jsonl").read_text().splitlines()]
+    preds = [r for r in rows if r["key"].startswith("predict")]
+    out: list[str] = []
+    for transfer in (True, False):
+        first = next(r for r in preds if r["transfer"] == transfer)
+        names = list(first["variables"])
+        out += [
+            "",
+            f"| {'train -> test' if transfer else 'set'} | tau_max | floor | links | "
+            + " | ".join(f"{v}: c - nc" for v in names)
+            + " | mean causal | mean non-causal | mean c - nc | persistence | const. vel. |",
+            "|---" * (9 + len(names)) + "|",
+        ]
+        order = sorted(
+            (r for r in preds if r["transfer"] == transfer),
+            key=lambda r: (r["source"], r["test"], r["tau_max"], -r["floor"]),
+        )
+        for r in order:
+            name = f"{r['source']} -> {r['test']}" if transfer else r["source"]
+            m = r["mean"]
+            cells = [_cell(d) for d in r["variables"].values()]
+            cells += [
+                _f(m["causal"]),
+                _f(m["non_causal"]),
+                _cell({"same_model": False, "difference": r["mean_difference"], "fallback": {}}),
+                _f(m["persistence"]),
+                _f(m["constant_velocity"]),
+            ]
+            out.append(
+                f"| {name} | {r['tau_max']} | {r['floor']} | {len(r['links'])} of "
+                f"{6 * r['tau_max']} | " + " | ".join(cells) + " |"
+            )
+    return "\n".join(out)
+
+
 def summary(work: Path, taus: list[int]) -> str:
     """Markdown tables of results.jsonl: transfer, in domain, tau_max 2."""
     rows = [json.loads(line) for line in (work / "results.jsonl").read_text().splitlines()]
@@ -396,14 +546,14 @@ def summary(work: Path, taus: list[int]) -> str:
     preds = [r for r in rows if r["key"].startswith("predict")]
     out: list[str] = []
     head = (
-        "| {what} | floor | links | variable | causal | non-causal | causal - non-causal "
+        "| {what} | tau_max | floor | links | variable | causal | non-causal | causal - non-causal "
         "[95 %] | persistence | constant velocity | verdict |"
     )
     for transfer in (True, False):
         what = "train -> test" if transfer else "set"
-        out += ["", head.format(what=what), "|---" * 10 + "|"]
-        for r in preds:
-            if r["transfer"] != transfer or r["tau_max"] != 1:
+        out += ["", head.format(what=what), "|---" * 11 + "|"]
+        for r in sorted(preds, key=lambda r: (r["tau_max"], r["floor"] < 0.09)):
+            if r["transfer"] != transfer:
                 continue
             name = f"{r['source']} -> {r['test']}" if transfer else r["source"]
             n = len(r["links"])
@@ -416,7 +566,7 @@ def summary(work: Path, taus: list[int]) -> str:
                     cells = [d["causal"], d["non_causal"], d["difference"]]
                     base, note = [d["persistence"], d["constant_velocity"]], _note(d)
                 out.append(
-                    f"| {name} | {r['floor']} | {n} | {v} | "
+                    f"| {name} | {r['tau_max']} | {r['floor']} | {n} of {6 * r['tau_max']} | {v} | "
                     + " | ".join(_f(c) for c in [*cells, *base])
                     + f" | {note} |"
                 )
@@ -428,7 +578,7 @@ def summary(work: Path, taus: list[int]) -> str:
             "|---" * 8 + "|",
         ]
         for r in preds:
-            if r["transfer"] or r["tau_max"] != 2:
+            if r["tau_max"] != 2 or r["floor"] < 0:
                 continue
             g2 = graphs.get(f"graph|{r['source']}|tau2", {})
             lag2 = [
@@ -442,8 +592,9 @@ def summary(work: Path, taus: list[int]) -> str:
                 continue
             for v, d in pt["variables"].items():
                 c, nc = d["causal"], d["non_causal"]
+                name = f"{r['source']} -> {r['test']}" if r["transfer"] else r["source"]
                 out.append(
-                    f"| {r['source']} | {r['floor']} | {', '.join(lag2) or 'none'} | {v} | "
+                    f"| {name} | {r['floor']} | {', '.join(lag2) or 'none'} | {v} | "
                     f"{c['tau1']:.4f} | {c['tau2']:.4f} | {_f(c['diff'])} | {_f(nc['diff'])} |"
                 )
         out += ["", "| set | discover CPU tau 1 / tau 2 [s] | predict CPU tau 1 / tau 2 [s] |"]
@@ -469,16 +620,26 @@ def main() -> None:
     ap.add_argument(
         "--work", type=Path, required=True, help="Work folder (features, graphs, results)."
     )
-    ap.add_argument("--floors", type=float, nargs="+", default=[0.1, 0.05], help="Strength floors.")
+    ap.add_argument(
+        "--floors",
+        type=float,
+        nargs="+",
+        default=[0.1, 0.05],
+        help="Strength floors (-1: discover's default selection).",
+    )
     ap.add_argument("--tau", type=int, nargs="+", default=[1], help="tau_max values.")
     ap.add_argument("--only", nargs="*", default=None, help="Only these sets.")
     ap.add_argument("--features-only", action="store_true", help="Build the features and stop.")
     ap.add_argument("--summary", action="store_true", help="Print the tables and stop.")
+    ap.add_argument("--full", action="store_true", help="With --summary: every variable's row.")
     args = ap.parse_args()
     os.environ.setdefault("HSITOOL_BLAS_THREADS", "1")
     args.work.mkdir(parents=True, exist_ok=True)
     if args.summary:
-        print(summary(args.work, args.tau))
+        print(compact(args.work))
+        print(tau_table(args.work))
+        if args.full:
+            print(summary(args.work, args.tau))
         return
     if args.features_only:
         for name in args.only or list(SETS):

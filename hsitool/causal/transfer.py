@@ -75,9 +75,13 @@ def features_of(path: str | Path) -> Path:
     return p
 
 
+#: folder names that say nothing about the log: its parent names it instead
+_GENERIC = frozenset({"features", "feature", "feat", "feats", "f"})
+
+
 def _label(path: Path) -> str:
-    p = features_of(path)
-    return (p.parent.name if p.name == "features" else p.name) or "log"
+    p = features_of(path).resolve()
+    return (p.parent.name if p.name.lower() in _GENERIC else p.name) or "log"
 
 
 def verdict(var: Any) -> str:
@@ -139,9 +143,9 @@ def transfer_markdown(train: Path, graph: CausalGraph, runs: Sequence[TransferRu
         "",
         f"Graph: {len(graph.links)} of {n_max} possible cross links "
         f"(`{graph.test}`, alpha {graph.alpha}, strength floor {sel.get('min_strength', 0)}, "
-        f"{sel.get('resamples', 0)} resamples): {links or 'none'}. With every link the causal "
-        "model is the non-causal one; the comparison tests something only where the graph "
-        "leaves inputs out.",
+        f"{sel.get('resamples', 0)} resamples): {links or 'none'}. Where the graph gives a "
+        "variable every input the causal model is the non-causal one (*same model*); the "
+        "comparison tests something only where the graph leaves inputs out.",
         "",
         "NMAE, 1 step ahead; [a, b]: 95 % bootstrap interval over the test people; the "
         "difference is paired (same origins, same resamples). *causal better*: the whole "
