@@ -27,7 +27,7 @@ def main() -> None:
 
     from foxglove_schemas_protobuf.PointCloud_pb2 import PointCloud
 
-    from hsitool.ingest.reader import _points_bytes
+    from hsitool.ingest.points import points_bytes as _points_bytes
     from hsitool.ingest.schema import POINT_DTYPE, pointcloud_template, varint, varint_cached
 
     _cls, template = pointcloud_template()

@@ -37,10 +37,10 @@ def main() -> None:
 
     from bench_ingest import generate_atc
 
-    import hsitool.ingest.mcapfile as mcapfile
+    import hsitool.ingest.mcapwalk as mcapwalk
     from hsitool.ingest import convert
 
-    checked = mcapfile.iter_chunk_messages
+    checked = mcapwalk.iter_chunk_messages
     unchecked = functools.partial(checked, verify_crc=False)
     with tempfile.TemporaryDirectory() as tmp:
         src = Path(tmp) / "atc-20121114.csv"
@@ -54,11 +54,11 @@ def main() -> None:
                 ("baseline (no chunk CRC)", unchecked),
                 ("checked (CRC + structure)", checked),
             ):
-                mcapfile.iter_chunk_messages = fn  # type: ignore[assignment]
+                mcapwalk.iter_chunk_messages = fn  # type: ignore[assignment]
                 t0 = time.perf_counter()
                 rows = _read_all(log)
                 best[name] = min(best[name], time.perf_counter() - t0)
-        mcapfile.iter_chunk_messages = checked
+        mcapwalk.iter_chunk_messages = checked
     base, ours = best.values()
     print(f"log: {args.rows} ATC rows -> {rows} states, {size / 1e6:.1f} MB MCAP")
     for name, secs in best.items():

@@ -118,8 +118,10 @@ def _head(path: Path, n: int = 4096) -> bytes:
 
 def is_hsitool_mcap(path: str | Path) -> bool:
     """Whether ``path`` is an MCAP file whose header names hsitool as the writing library."""
+    from mcap.opcode import Opcode
+
     head = _head(Path(path), 1024)
-    if not head.startswith(MCAP_MAGIC) or len(head) < 21 or head[8] != 0x01:
+    if not head.startswith(MCAP_MAGIC) or len(head) < 21 or head[8] != Opcode.HEADER:
         return False
     at = 17
     (n,) = struct.unpack_from("<I", head, at)  # profile

@@ -5,8 +5,9 @@ message indexes), metadata, data end, summary and footer. :class:`McapFollower` 
 front to back, record by record, and hands on only *whole* records: when the file ends inside a
 record (the writer has not flushed all of it yet) it waits and reads again. It stops at the
 data-end record (or footer), when the file has not grown for ``idle_timeout`` seconds, or,
-without ``follow``, at the end of the file. Chunks are decoded by the fast reader's
-:func:`hsitool.ingest.mcapfile.chunk_messages`. A log written by
+without ``follow``, at the end of the file: the walk is
+:class:`hsitool.ingest.mcapwalk.FileWalker`'s, chunks are decoded by its
+:func:`~hsitool.ingest.mcapwalk.chunk_messages`. A log written by
 :class:`hsitool.ingest.TrackWriter` with ``live=True`` and ``flush()`` calls is readable
 this way while it grows (without ``live`` the file only appears, renamed, when complete).
 
@@ -17,12 +18,11 @@ chunk, whole time steps) and collects the agent registry and the goals as they a
 from __future__ import annotations
 
 import logging
-import struct
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pyarrow as pa
@@ -34,23 +34,16 @@ from hsitool.ingest.schema import (
     GOAL_SCHEMA,
     GOALS_TOPIC,
     POINT_DTYPE,
-    TRACK_SCHEMA,
     TRACKS_TOPIC,
     custom_messages,
 )
 
+if TYPE_CHECKING:
+    from hsitool.ingest.mcapwalk import Record
+
 __all__ = ["FollowedLog", "McapFollower", "follow_tracks"]
 
 log = logging.getLogger(__name__)
-
-_OP_FOOTER = 0x02
-_OP_SCHEMA = 0x03
-_OP_CHANNEL = 0x04
-_OP_MESSAGE = 0x05
-_OP_CHUNK = 0x06
-_OP_METADATA = 0x0C
-_OP_DATA_END = 0x0F
-_MAX_RECORD = 1 << 34  # a longer record length is corruption, not data still to come
 
 
 class McapFollower:
@@ -85,67 +78,46 @@ class McapFollower:
         self.record_at = 0  # byte offset of the record whose messages were yielded last
         self.chunks = 0
 
-    def _read_exact(self, fh: IO[bytes], n: int) -> bytes | None:
-        """``n`` bytes from the current offset, waiting for them when following; None when
-        they will not come (end of a finished file, or idle for ``idle_timeout``)."""
-        waited = 0.0
-        while True:
-            fh.seek(self.offset)
-            data = fh.read(n)
-            if len(data) == n:
-                return data
-            if not self.follow or (self.idle_timeout is not None and waited >= self.idle_timeout):
-                return None
-            self.sleep(self.poll_s)
-            waited += self.poll_s
+    def _wait(self, attempt: int) -> bool:
+        """Wait a poll for more data when following (the walker's ``wait``); False once it
+        will not come (a finished file, or idle for ``idle_timeout``)."""
+        if not self.follow or (
+            self.idle_timeout is not None and attempt * self.poll_s >= self.idle_timeout
+        ):
+            return False
+        self.sleep(self.poll_s)
+        return True
 
     def messages(self) -> Iterator[list[tuple[int, str, bytes]]]:
         """Whole chunks' messages as they become readable (see the class doc)."""
-        from hsitool.ingest.mcapfile import MAGIC, chunk_messages
+        from hsitool.ingest.mcapwalk import ChunkError, FileWalker, RecordError
 
-        waited = 0.0
+        attempt = 0
         while not self.path.exists():  # a recorder may not have created it yet
-            if not self.follow or (self.idle_timeout is not None and waited >= self.idle_timeout):
+            if not self._wait(attempt):
                 raise InputError(self.path, "no such file")
-            self.sleep(self.poll_s)
-            waited += self.poll_s
+            attempt += 1
         check_complete_log(self.path)  # a finished log: the readers' whole check
         with open(self.path, "rb") as fh:
-            magic = self._read_exact(fh, len(MAGIC))
-            if magic is None:
-                raise InputError(self.path, "no MCAP magic (empty or not an MCAP file)")
-            if magic != MAGIC:
-                raise InputError(self.path, "not an MCAP file (bad magic)")
-            self.offset = len(MAGIC)
-            while True:
-                head = self._read_exact(fh, 9)
-                if head is None:
-                    break
-                op, length = struct.unpack("<BQ", head)
-                if length > _MAX_RECORD or op == 0:
-                    raise InputError(
-                        self.path, f"corrupt MCAP record at byte {self.offset} (opcode {op})"
-                    )
-                rec = self._read_exact(fh, 9 + length)
-                if rec is None:
-                    break
-                at = self.offset
-                self.offset += 9 + length
-                if op in (_OP_DATA_END, _OP_FOOTER):
-                    self.complete = True
-                    break
+            walker = FileWalker(fh, self.path, wait=self._wait, strict=True)
+            for rec in walker:
+                self.offset = walker.offset
                 try:
-                    out = self._record(op, rec, at, chunk_messages)
-                except (ValueError, struct.error, UnicodeDecodeError) as err:
+                    out = self._record(rec)
+                except ChunkError as err:  # the indexed reader's words (without its channels)
+                    raise InputError(self.path, f"corrupt MCAP {err}") from err
+                except RecordError as err:
                     raise InputError(
-                        self.path, f"corrupt MCAP record at byte {at} ({err})"
+                        self.path, f"corrupt MCAP record at byte {rec.offset} ({err})"
                     ) from err
                 if out:
                     if not self.checked:  # the channels so far, before the first message
                         check_channels(self.path, self._channel_infos())
                         self.checked = True
-                    self.record_at = at
+                    self.record_at = rec.offset
                     yield out
+            self.offset = walker.offset
+            self.complete = walker.complete
         if not self.complete:
             why = f"not grown for {self.idle_timeout:g} s" if self.follow else "ends"
             log.warning(
@@ -155,41 +127,26 @@ class McapFollower:
                 self.offset,
             )
 
-    def _record(
-        self,
-        op: int,
-        rec: bytes,
-        at: int,
-        chunk_messages: Callable[..., list[tuple[int, int, bytes]]],
-    ) -> list[tuple[int, str, bytes]]:
-        if op == _OP_SCHEMA:
-            sid, nlen = struct.unpack_from("<HI", rec, 9)
-            name = rec[9 + 6 : 9 + 6 + nlen].decode()
-            elen = struct.unpack_from("<I", rec, 9 + 6 + nlen)[0]
-            pos = 9 + 10 + nlen
-            self.schemas[sid] = (name, rec[pos : pos + elen].decode())
-            return []
-        if op == _OP_CHANNEL:
-            cid, schema, tlen = struct.unpack_from("<HHI", rec, 9)
-            self.topics[cid] = rec[9 + 8 : 9 + 8 + tlen].decode()
-            elen = struct.unpack_from("<I", rec, 9 + 8 + tlen)[0]
-            pos = 9 + 12 + tlen
-            self.channels[cid] = (self.topics[cid], rec[pos : pos + elen].decode(), schema)
-            return []
-        if op == _OP_CHUNK:
+    def _record(self, rec: Record) -> list[tuple[int, str, bytes]]:
+        """The messages of one record (a chunk's or a lone message's); schemas, channels and
+        metadata are kept."""
+        from hsitool.ingest.mcapwalk import Opcode, chunk_messages, parse_record
+
+        op = rec.op
+        if op == Opcode.CHUNK:
             self.chunks += 1
-            return [(t, self.topics.get(c, ""), d) for t, c, d in chunk_messages(rec, at)]
-        if op == _OP_MESSAGE:
-            cid, _seq, stamp = struct.unpack_from("<HIQ", rec, 9)
-            return [(stamp, self.topics.get(cid, ""), rec[9 + 22 :])]
-        if op == _OP_METADATA:
-            import io
-
-            from mcap.data_stream import ReadDataStream
-            from mcap.records import Metadata
-
-            m = Metadata.read(ReadDataStream(io.BytesIO(rec[9:])))
-            self.metadata[m.name] = dict(m.metadata)
+            msgs = chunk_messages(rec.data, rec.offset)
+            return [(t, self.topics.get(c, ""), d) for t, c, d in msgs]
+        r = parse_record(op, rec.body, rec.offset)
+        if op == Opcode.SCHEMA:
+            self.schemas[r.id] = (r.name, r.encoding)
+        elif op == Opcode.CHANNEL:
+            self.topics[r.id] = r.topic
+            self.channels[r.id] = (r.topic, r.message_encoding, r.schema_id)
+        elif op == Opcode.MESSAGE:
+            return [(r.log_time, self.topics.get(r.channel_id, ""), r.data)]
+        elif op == Opcode.METADATA:
+            self.metadata[r.name] = dict(r.metadata)
         return []
 
     def _channel_infos(self) -> list[ChannelInfo]:
@@ -216,15 +173,10 @@ class FollowedLog:
 
     def registry(self) -> pa.Table:
         """The agents read so far, as :func:`hsitool.ingest.read_agents` returns them."""
-        idx = sorted(self.agents)
-        return pa.table(
-            {
-                "index": pa.array(idx, pa.uint32()),
-                "agent_id": pa.array([self.agents[i][0] for i in idx], pa.string()),
-                "kind": pa.array([self.agents[i][1] for i in idx], pa.string()),
-                "source_name": pa.array([self.agents[i][0] for i in idx], pa.string()),
-            }
-        )
+        from hsitool.ingest.reader import AGENT_TABLE_SCHEMA, table_of
+
+        rows = [(i, *self.agents[i], self.agents[i][0]) for i in sorted(self.agents)]
+        return table_of(rows, AGENT_TABLE_SCHEMA)
 
 
 def follow_tracks(
@@ -232,7 +184,7 @@ def follow_tracks(
 ) -> Iterator[pa.RecordBatch]:
     """TRACK_SCHEMA batches of a followed log (one per chunk with /tracks messages), in time
     order; ``state`` collects the agent registry and the goals on the way."""
-    from hsitool.ingest.reader import _seconds, _track_points
+    from hsitool.ingest.points import seconds, track_points
 
     state = state if state is not None else FollowedLog()
     msgs = custom_messages()
@@ -249,10 +201,10 @@ def follow_tracks(
                 g = goal_cls.FromString(data)
                 state.goal_rows.append({"goal_id": g.id, "x": g.x, "y": g.y, "radius": g.radius})
             elif topic == TRACKS_TOPIC:
-                n, raw = _track_points(follower.path, stamp, data, follower.record_at)
+                n, raw = track_points(follower.path, stamp, data, follower.record_at)
                 if n:
                     raws.append(raw)
-                    times.append(_seconds(stamp))
+                    times.append(seconds(stamp))
                     counts.append(n)
         if raws:
             batch = _batch(follower.path, raws, times, counts, state)
@@ -271,14 +223,9 @@ def _batch(
         raise InputError(
             path, f"a /tracks message names agents {sorted(missing)[:5]} not in /agents"
         )
+    from hsitool.ingest.reader import TrackPoints
+
     n = max(state.agents) + 1
     ids = pa.array([state.agents.get(i, ("", ""))[0] for i in range(n)], pa.string())
     kinds = pa.array([state.agents.get(i, ("", ""))[1] for i in range(n)], pa.string())
-    idx = pa.array(agent)
-    cols = [
-        pa.array(np.repeat(np.array(times), counts)),
-        ids.take(idx),
-        kinds.take(idx),
-        *(pa.array(np.ascontiguousarray(pts[c])) for c in ("x", "y", "z", "vx", "vy", "heading")),
-    ]
-    return pa.RecordBatch.from_arrays(cols, schema=TRACK_SCHEMA)
+    return TrackPoints(np.repeat(np.array(times), counts), pts, ids, kinds).record_batch()

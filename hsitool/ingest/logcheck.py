@@ -23,6 +23,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, TYPE_CHECKING
 
+from mcap.opcode import Opcode
+
 from hsitool.errors import InputError
 from hsitool.ingest.schema import AGENTS_TOPIC, GOALS_TOPIC, OBSTACLES_TOPIC, TRACKS_TOPIC
 
@@ -125,7 +127,7 @@ def check_chunk_indexes(
         if ok:
             op, length, start, end, usize = _CHUNK_HEAD.unpack(head)
             ok = (op, 9 + length, start, end, usize) == (
-                0x06,
+                Opcode.CHUNK,
                 ci.chunk_length,
                 ci.message_start_time,
                 ci.message_end_time,
@@ -149,7 +151,7 @@ def check_complete_log(path: str | Path) -> None:
     p = Path(path)
     if not p.is_file():
         return
-    from hsitool.ingest.mcapfile import MAGIC
+    from hsitool.ingest.mcapwalk import MAGIC
 
     with open(p, "rb") as fh:
         head = fh.read(len(MAGIC))
@@ -196,7 +198,7 @@ _FOOTER = struct.Struct("<BQQQI")  # opcode, length, summary start, summary offs
 
 def check_structure(fh: IO[bytes], path: str | Path) -> None:
     """Magic at both ends and the footer's summary CRC; truncation is a TruncatedLogError."""
-    from hsitool.ingest.mcapfile import MAGIC
+    from hsitool.ingest.mcapwalk import MAGIC
 
     fh.seek(0, 2)
     size = fh.tell()
@@ -209,7 +211,7 @@ def check_structure(fh: IO[bytes], path: str | Path) -> None:
         raise TruncatedLogError(path, f"{size} bytes, no footer")
     fh.seek(size - tail_len)
     tail = fh.read(tail_len)
-    if tail[-len(MAGIC) :] != MAGIC or tail[0] != 0x02:
+    if tail[-len(MAGIC) :] != MAGIC or tail[0] != Opcode.FOOTER:
         raise TruncatedLogError(path, "no footer at the end")
     _op, _len, summary_start, _off, crc = _FOOTER.unpack_from(tail)
     if crc and summary_start:

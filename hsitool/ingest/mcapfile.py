@@ -11,17 +11,17 @@ next one is built. On a 1 M-row ATC file this is several times faster than ``Wri
 
 from __future__ import annotations
 
-import functools
-import itertools
 import struct
 import zlib
 from collections import defaultdict
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from enum import StrEnum
 from typing import IO, TYPE_CHECKING, Any
 
 import numpy as np
+
+from hsitool.ingest.mcapwalk import MAGIC, MESSAGE_FIXED, Opcode
 
 if TYPE_CHECKING:
     from mcap.records import (
@@ -33,23 +33,10 @@ if TYPE_CHECKING:
         SummaryOffset,
     )
 
-__all__ = [
-    "MAGIC",
-    "ChunkError",
-    "Compression",
-    "McapChunkWriter",
-    "chunk_messages",
-    "chunks_in_time_order",
-    "decompress_chunk",
-    "iter_chunk_messages",
-]
+__all__ = ["Compression", "McapChunkWriter"]
 
-_MAGIC = MAGIC = bytes([137, 77, 67, 65, 80, 48, 13, 10])
 _MSG_HEADER = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log, publish
-_MSG_FIXED = 2 + 4 + 8 + 8
-_OP_MESSAGE = 0x05
-_OP_CHUNK = 0x06
-_OP_MESSAGE_INDEX = 0x07
+_MESSAGE = int(Opcode.MESSAGE)  # a plain int packs faster per message
 
 
 class Compression(StrEnum):
@@ -128,7 +115,7 @@ class McapChunkWriter:
         self._chunk_end = 0
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="mcap-compress")
         self._pending: tuple[Future[tuple[bytes, int]], dict[str, Any]] | None = None
-        stream.write(_MAGIC)
+        stream.write(MAGIC)
         Header(profile=profile, library=library).write(self._builder)
         self._flush_builder()
 
@@ -170,10 +157,10 @@ class McapChunkWriter:
         index.append(log_time)
         index.append(self._size)
         self._parts.append(
-            _MSG_HEADER.pack(_OP_MESSAGE, _MSG_FIXED + len(data), channel_id, 0, log_time, log_time)
+            _MSG_HEADER.pack(_MESSAGE, MESSAGE_FIXED + len(data), channel_id, 0, log_time, log_time)
         )
         self._parts.append(data)
-        self._size += 1 + 8 + _MSG_FIXED + len(data)
+        self._size += 1 + 8 + MESSAGE_FIXED + len(data)
         self._channel_counts[channel_id] += 1
         self._message_count += 1
         if self._size >= self._chunk_size:
@@ -231,7 +218,7 @@ class McapChunkWriter:
             )
         )
         chunk_offset = self._stream.tell()
-        header = struct.pack("<BQ", _OP_CHUNK, len(body) + len(compressed))
+        header = struct.pack("<BQ", Opcode.CHUNK, len(body) + len(compressed))
         self._stream.write(header)
         self._stream.write(body)
         self._stream.write(compressed)
@@ -241,7 +228,7 @@ class McapChunkWriter:
         pos = index_start
         for ch in sorted(info["index"]):
             pairs = info["index"][ch]
-            rec = struct.pack("<BQHI", _OP_MESSAGE_INDEX, 2 + 4 + pairs.nbytes, ch, pairs.nbytes)
+            rec = struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 2 + 4 + pairs.nbytes, ch, pairs.nbytes)
             offsets[ch] = pos
             self._stream.write(rec)
             self._stream.write(pairs.tobytes())
@@ -277,7 +264,6 @@ class McapChunkWriter:
     def finish(self) -> None:
         """Write the last chunk, the summary section and the footer."""
         from mcap.data_stream import RecordBuilder
-        from mcap.opcode import Opcode
         from mcap.records import DataEnd, Footer, Statistics, SummaryOffset
 
         self._finish_chunk()
@@ -331,164 +317,9 @@ class McapChunkWriter:
             summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=crc
         ).write(self._builder)
         self._flush_builder()
-        self._stream.write(_MAGIC)
+        self._stream.write(MAGIC)
 
     def abort(self) -> None:
         """Stop the compression thread without writing anything more."""
         self._pending = None
         self._pool.shutdown(wait=True, cancel_futures=True)
-
-
-class ChunkError(ValueError):
-    """A chunk that cannot be read as written: bad CRC, undecodable, or records cut short."""
-
-    def __init__(self, offset: int, message: str) -> None:
-        self.offset = offset
-        super().__init__(f"chunk at byte {offset}: {message}")
-
-
-def decompress_chunk(rec: bytes | memoryview, offset: int, *, verify: bool = True) -> bytes:
-    """The records of one chunk record ``rec`` (opcode included), CRC-checked.
-
-    ``offset`` is the chunk's byte offset in the file, for :class:`ChunkError` messages. The
-    chunk's ``uncompressed_crc`` (CRC32 of the decompressed records, 0 = none) is checked as
-    ``mcap``'s readers do with ``validate_crcs`` (``verify=False`` skips it: benchmarks only).
-    """
-    unpack = struct.unpack_from
-    try:
-        usize, crc = unpack("<QI", rec, 9 + 16)
-        off = 9 + 28
-        clen = unpack("<I", rec, off)[0]
-        comp = bytes(rec[off + 4 : off + 4 + clen]).decode("utf-8", errors="replace")
-        off += 4 + clen
-        dlen = unpack("<Q", rec, off)[0]
-    except struct.error as err:
-        raise ChunkError(offset, f"header cut short ({err})") from err
-    if off + 8 + dlen > len(rec):
-        raise ChunkError(offset, f"records need {dlen} bytes, the record holds fewer")
-    data = rec[off + 8 : off + 8 + dlen]
-    try:
-        if comp == "zstd":
-            import zstandard
-
-            out = zstandard.ZstdDecompressor().decompress(data, max_output_size=usize)
-        elif comp == "lz4":
-            import lz4.frame
-
-            out = lz4.frame.decompress(data)
-        elif comp:
-            raise ChunkError(offset, f"unsupported compression {comp!r}")
-        else:
-            out = bytes(data)
-    except ChunkError:
-        raise
-    except Exception as err:  # zstd.ZstdError, lz4's RuntimeError: any decoder failure
-        raise ChunkError(offset, f"cannot decompress ({comp}: {err})") from err
-    if len(out) != usize:
-        raise ChunkError(offset, f"decompressed to {len(out)} bytes, expected {usize}")
-    if verify and crc and zlib.crc32(out) != crc:
-        raise ChunkError(offset, "CRC mismatch (the chunk is corrupt)")
-    return out
-
-
-def iter_chunk_messages(
-    stream: IO[bytes],
-    chunk_indexes: Sequence[ChunkIndex],
-    channel_ids: set[int],
-    start: int | None = None,
-    end: int | None = None,
-    where: list[int] | None = None,
-    *,
-    verify_crc: bool = True,
-) -> Iterator[tuple[int, int, bytes]]:
-    """Yield ``(log_time, channel_id, data)`` of the given channels, chunk by chunk.
-
-    ``where[0]`` is set to the byte offset of the chunk being read (for error messages); a chunk
-    whose CRC or records are wrong raises :class:`ChunkError` (``verify_crc=False`` skips the
-    CRC: benchmarks only).
-
-    A lean reader for files whose chunks do not overlap in time (what :class:`McapChunkWriter`
-    writes): chunks are visited in time order and decompressed one at a time, message records
-    are sliced out with ``struct.unpack_from``; ``start`` inclusive, ``end`` exclusive [ns].
-    Messages of one chunk are yielded in log-time order.
-    """
-    unpack = struct.unpack_from
-    for ci in sorted(chunk_indexes, key=lambda c: (c.message_start_time, c.chunk_start_offset)):
-        if where is not None:
-            where[0] = ci.chunk_start_offset
-        if end is not None and ci.message_start_time >= end:
-            break
-        if start is not None and ci.message_end_time < start:
-            continue
-        if ci.message_index_offsets and not channel_ids & ci.message_index_offsets.keys():
-            continue  # no message of these channels in this chunk
-        stream.seek(ci.chunk_start_offset)
-        rec = stream.read(ci.chunk_length)
-        if len(rec) < ci.chunk_length or rec[0] != _OP_CHUNK:
-            raise ChunkError(ci.chunk_start_offset, "no chunk record there (file cut or corrupt)")
-        data = decompress_chunk(rec, ci.chunk_start_offset, verify=False)
-        crc = unpack("<I", rec, 9 + 24)[0]
-        # CRC32 in a second thread (zlib releases the GIL) while the records are sliced out
-        crc_done = _crc_pool().submit(zlib.crc32, data) if verify_crc and crc else None
-        out = _messages(data, ci.chunk_start_offset, channel_ids, start, end)
-        if crc_done is not None and crc_done.result() != crc:
-            raise ChunkError(ci.chunk_start_offset, "CRC mismatch (the chunk is corrupt)")
-        yield from out
-
-
-def _messages(
-    data: bytes,
-    offset: int,
-    channel_ids: set[int] | None,
-    start: int | None,
-    end: int | None,
-) -> list[tuple[int, int, bytes]]:
-    """``(log_time, channel_id, data)`` of a chunk's decompressed records, in log-time order
-    (``channel_ids`` None: every channel)."""
-    unpack = struct.unpack_from
-    view = memoryview(data)
-    out: list[tuple[int, int, bytes]] = []
-    pos, n = 0, len(data)
-    ordered = True
-    last = -1
-    while pos < n:
-        op, length = unpack("<BQ", data, pos) if pos + 9 <= n else (0, n)
-        if pos + 9 + length > n:
-            raise ChunkError(offset, f"record at {pos} runs past the chunk")
-        if op == _OP_MESSAGE:
-            if length < _MSG_FIXED:
-                raise ChunkError(offset, f"message at {pos} is cut short")
-            ch, _seq, stamp = unpack("<HIQ", data, pos + 9)
-            if (
-                (channel_ids is None or ch in channel_ids)
-                and (start is None or stamp >= start)
-                and (end is None or stamp < end)
-            ):
-                out.append((stamp, ch, bytes(view[pos + 9 + _MSG_FIXED : pos + 9 + length])))
-                if stamp < last:
-                    ordered = False
-                last = stamp
-        pos += 9 + length
-    if not ordered:
-        out.sort(key=lambda m: m[0])
-    return out
-
-
-def chunk_messages(rec: bytes | memoryview, offset: int) -> list[tuple[int, int, bytes]]:
-    """``(log_time, channel_id, data)`` of every message of one whole chunk record ``rec``
-    (opcode included) at byte ``offset``, CRC-checked, in log-time order (the follow reader's
-    entry point)."""
-    if len(rec) < 9 or rec[0] != _OP_CHUNK:
-        raise ChunkError(offset, "no chunk record there (file cut or corrupt)")
-    return _messages(decompress_chunk(rec, offset), offset, None, None, None)
-
-
-@functools.cache
-def _crc_pool() -> ThreadPoolExecutor:
-    return ThreadPoolExecutor(max_workers=1, thread_name_prefix="mcap-crc")
-
-
-def chunks_in_time_order(chunk_indexes: Sequence[ChunkIndex]) -> bool:
-    """True when chunks, sorted by start time, do not overlap (fast reading applies)."""
-    idx = sorted(chunk_indexes, key=lambda c: (c.message_start_time, c.chunk_start_offset))
-    return all(b.message_start_time >= a.message_end_time for a, b in itertools.pairwise(idx))

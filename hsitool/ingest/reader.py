@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import functools
 import struct
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
@@ -19,6 +18,7 @@ if TYPE_CHECKING:
 
 from hsitool.errors import InputError, not_a_file
 from hsitool.ingest.logcheck import TruncatedLogError, check_structure, check_summary
+from hsitool.ingest.points import seconds, track_points, where
 from hsitool.ingest.schema import (
     AGENTS_TOPIC,
     GOAL_SCHEMA,
@@ -95,55 +95,50 @@ def _decode(path: str | Path, cls: Any, topic: str, stamp: int, offset: int, dat
     try:
         return cls.FromString(data)
     except Exception as err:  # google.protobuf.message.DecodeError and friends
-        raise InputError(path, f"bad {topic} message {_where(stamp, offset)} ({err})") from err
+        raise InputError(path, f"bad {topic} message {where(stamp, offset)} ({err})") from err
 
 
-def _where(stamp: int, offset: int) -> str:
-    at = f"in the chunk at byte {offset}, " if offset >= 0 else ""
-    return f"({at}log time {stamp} ns)"
+def _decoded(path: str | Path, topic: str, message: str) -> Iterator[Any]:
+    """The messages of ``topic``, decoded as hsitool's protobuf ``message``, in time order."""
+    cls = custom_messages()[message]
+    for stamp, name, data, offset in _iter_payloads(path, [topic], None, None):
+        yield _decode(path, cls, name, stamp, offset, data)
+
+
+#: the columns of :func:`read_agents`
+AGENT_TABLE_SCHEMA = pa.schema(
+    [
+        ("index", pa.uint32()),
+        ("agent_id", pa.string()),
+        ("kind", pa.string()),
+        ("source_name", pa.string()),
+    ]
+)
+
+
+def table_of(rows: Sequence[tuple[Any, ...]], schema: pa.Schema) -> pa.Table:
+    """A table of ``schema`` from row tuples in its column order."""
+    return pa.table({n: [r[i] for r in rows] for i, n in enumerate(schema.names)}, schema=schema)
 
 
 def read_agents(path: str | Path) -> pa.Table:
     """The agent registry: columns ``index`` (uint32), ``agent_id``, ``kind``, ``source_name``."""
-    cls = custom_messages()["AgentInfo"]
-    rows: dict[str, list[Any]] = {"index": [], "agent_id": [], "kind": [], "source_name": []}
-    for stamp, topic, data, offset in _iter_payloads(path, [AGENTS_TOPIC], None, None):
-        m = _decode(path, cls, topic, stamp, offset, data)
-        rows["index"].append(m.index)
-        rows["agent_id"].append(m.id)
-        rows["kind"].append(m.kind)
-        rows["source_name"].append(m.source_name)
-    return pa.table(
-        {
-            "index": pa.array(rows["index"], pa.uint32()),
-            "agent_id": pa.array(rows["agent_id"], pa.string()),
-            "kind": pa.array(rows["kind"], pa.string()),
-            "source_name": pa.array(rows["source_name"], pa.string()),
-        }
-    )
+    msgs = _decoded(path, AGENTS_TOPIC, "AgentInfo")
+    return table_of([(m.index, m.id, m.kind, m.source_name) for m in msgs], AGENT_TABLE_SCHEMA)
 
 
 def read_goals(path: str | Path) -> pa.Table:
     """The goals stored in a log: columns ``goal_id, x, y, radius`` (metres)."""
-    cls = custom_messages()["Goal"]
-    rows: dict[str, list[Any]] = {"goal_id": [], "x": [], "y": [], "radius": []}
-    for stamp, topic, data, offset in _iter_payloads(path, [GOALS_TOPIC], None, None):
-        m = _decode(path, cls, topic, stamp, offset, data)
-        rows["goal_id"].append(m.id)
-        rows["x"].append(m.x)
-        rows["y"].append(m.y)
-        rows["radius"].append(m.radius)
-    return pa.table(rows, schema=GOAL_SCHEMA)
+    msgs = _decoded(path, GOALS_TOPIC, "Goal")
+    return table_of([(m.id, m.x, m.y, m.radius) for m in msgs], GOAL_SCHEMA)
 
 
 def read_obstacles(path: str | Path) -> list[dict[str, Any]]:
     """Static obstacles: dicts with ``obstacle_id``, ``xs``, ``ys``, ``radius``."""
-    cls = custom_messages()["StaticObstacle"]
-    out = []
-    for stamp, topic, data, offset in _iter_payloads(path, [OBSTACLES_TOPIC], None, None):
-        m = _decode(path, cls, topic, stamp, offset, data)
-        out.append({"obstacle_id": m.id, "xs": list(m.xs), "ys": list(m.ys), "radius": m.radius})
-    return out
+    return [
+        {"obstacle_id": m.id, "xs": list(m.xs), "ys": list(m.ys), "radius": m.radius}
+        for m in _decoded(path, OBSTACLES_TOPIC, "StaticObstacle")
+    ]
 
 
 def read_metadata(path: str | Path) -> dict[str, str]:
@@ -172,85 +167,13 @@ def read_metadata(path: str | Path) -> dict[str, str]:
     raise InputError(path, "no 'hsitool' metadata record: not a common-schema log")
 
 
-#: foxglove PackedElementField.NumericType -> numpy type
-_FIELD_TYPES = {1: "u1", 2: "i1", 3: "<u2", 4: "<i2", 5: "<u4", 6: "<i4", 7: "<f4", 8: "<f8"}
-_POINT_FIELDS: Any = POINT_DTYPE.fields
-_STANDARD = tuple(
-    (name, int(_POINT_FIELDS[name][1]), 5 if name == "agent" else 8)
-    for name in POINT_DTYPE.names or ()
-)
-
-
-@functools.lru_cache(maxsize=64)
-def _layout(stride: int, fields: tuple[tuple[str, int, int], ...]) -> np.dtype[Any] | None:
-    """numpy dtype of a PointCloud layout; None when it is the standard :data:`POINT_DTYPE`."""
-    if stride == POINT_DTYPE.itemsize and fields == _STANDARD:
-        return None
-    known = [(n, o, _FIELD_TYPES[t]) for n, o, t in fields if t in _FIELD_TYPES]
-    if not any(n == "x" for n, _o, _t in known) or not any(n == "agent" for n, _o, _t in known):
-        raise ValueError(f"PointCloud without x / agent fields: {fields}")
-    return np.dtype(
-        {
-            "names": [n for n, _o, _t in known],
-            "formats": [t for _n, _o, t in known],
-            "offsets": [o for _n, o, _t in known],
-            "itemsize": stride,
-        }
-    )
-
-
-@functools.cache
-def _standard_prefix() -> bytes:
-    from hsitool.ingest.schema import pointcloud_template
-
-    return pointcloud_template()[1]
-
-
-def _points_bytes(data: bytes) -> tuple[int, bytes]:
-    """(number of points, packed bytes in :data:`POINT_DTYPE`) of one /tracks payload."""
-    from foxglove_schemas_protobuf.PointCloud_pb2 import PointCloud
-
-    prefix = _standard_prefix()
-    if data.startswith(prefix):  # TrackWriter's layout: template, timestamp, data (fields 1, 6)
-        pos = len(prefix)
-        if data[pos] == 0x0A and data[pos + 1] < 0x80:
-            pos += 2 + data[pos + 1]
-            if data[pos] == 0x32:
-                length, shift, pos = 0, 0, pos + 1
-                while True:
-                    byte = data[pos]
-                    length |= (byte & 0x7F) << shift
-                    pos += 1
-                    if byte < 0x80:
-                        break
-                    shift += 7
-                if pos + length == len(data) and length % POINT_DTYPE.itemsize == 0:
-                    return length // POINT_DTYPE.itemsize, data[pos:]
-    m = PointCloud.FromString(data)
-    stride = m.point_stride
-    if stride <= 0:
-        raise ValueError("point_stride is 0")
-    layout = _layout(stride, tuple((f.name, f.offset, f.type) for f in m.fields))
-    n = len(m.data) // stride
-    if layout is None:
-        return n, m.data
-    src = np.frombuffer(m.data, dtype=layout, count=n)
-    out = np.zeros(n, dtype=POINT_DTYPE)
-    for name in POINT_DTYPE.names or ():
-        if name in (layout.names or ()):
-            out[name] = src[name]
-        elif name != "agent":
-            out[name] = 0.0 if name == "z" else np.nan
-    return n, out.tobytes()
-
-
 def _iter_payloads(
     path: str | Path, topics: Sequence[str], start: float | None, end: float | None
 ) -> Iterator[tuple[int, str, bytes, int]]:
     """(log_time ns, topic, data, chunk byte offset or -1) of the topics' messages in time
     order (fast path for files whose chunks do not overlap in time, the mcap reader otherwise);
     chunk CRCs are checked on both paths."""
-    from hsitool.ingest.mcapfile import ChunkError, chunks_in_time_order, iter_chunk_messages
+    from hsitool.ingest.mcapwalk import ChunkError, chunks_in_time_order, iter_chunk_messages
 
     lo = seconds_to_ns(min(max(start, 0.0), MAX_TIME_S)) if start is not None else None
     hi = seconds_to_ns(min(max(end, 0.0), MAX_TIME_S)) if end is not None else None
@@ -303,20 +226,6 @@ def _chunk_topics(summary: Summary, offset: int) -> str:
     return "unknown"
 
 
-def _seconds(stamp: int) -> float:
-    # microsecond stamps (the writer's rounding) convert exactly: µs / 1e6 is the double
-    # nearest the decimal time, as the source's text parsed
-    return (stamp // 1000) / 1e6 if stamp % 1000 == 0 else stamp / 1e9
-
-
-def _track_points(path: str | Path, stamp: int, data: bytes, offset: int) -> tuple[int, bytes]:
-    """:func:`_points_bytes` of one /tracks message; a bad one is an :class:`InputError`."""
-    try:
-        return _points_bytes(data)
-    except Exception as err:  # protobuf DecodeError and layout errors
-        raise InputError(path, f"bad /tracks message {_where(stamp, offset)} ({err})") from err
-
-
 def iter_frames(
     path: str | Path,
     *,
@@ -326,8 +235,8 @@ def iter_frames(
 ) -> Iterator[tuple[float, np.ndarray]]:
     """Yield ``(t, points)`` per time step; ``points`` has :data:`POINT_DTYPE`."""
     for stamp, _topic, data, offset in _iter_payloads(path, topics or [TRACKS_TOPIC], start, end):
-        n, raw = _track_points(path, stamp, data, offset)
-        yield _seconds(stamp), np.frombuffer(raw, dtype=POINT_DTYPE, count=n)
+        n, raw = track_points(path, stamp, data, offset)
+        yield seconds(stamp), np.frombuffer(raw, dtype=POINT_DTYPE, count=n)
 
 
 def _load_registry(path: str | Path, registry: dict[int, tuple[str, str]]) -> None:
@@ -463,11 +372,11 @@ def read_track_points(
             m = _decode(path, agent_cls, topic, stamp, offset, data)
             registry[m.index] = (m.id, m.kind)
             continue
-        n, raw = _track_points(path, stamp, data, offset)
+        n, raw = track_points(path, stamp, data, offset)
         if not n:
             continue
         raws.append(raw)
-        times.append(_seconds(stamp))
+        times.append(seconds(stamp))
         counts.append(n)
         size += n
         if size >= batch_rows:

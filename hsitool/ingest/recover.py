@@ -1,29 +1,29 @@
 """``hsitool recover``: salvage a truncated or partly corrupt MCAP log in one linear pass.
 
 Like ``mcap recover``, the file is read record by record from the start, without its summary or
-footer (which a cut file lacks): schemas, channels, messages, chunks whose CRC and records are
-intact, and metadata records are copied into a new, indexed log; a chunk that fails its CRC or
-cannot be decompressed is skipped and counted; reading stops at the first record cut short.
-A log cut before its ``hsitool`` metadata record (written last) gets a synthesized one
-(``converter = recover``, dataset and run from the agent ids, the recovered counts) so every
-later stage reads it.
+footer (which a cut file lacks), by :class:`hsitool.ingest.mcapwalk.FileWalker`: schemas,
+channels, messages, chunks whose CRC and records are intact, and metadata records are copied
+into a new, indexed log; a chunk that fails its CRC or cannot be decompressed is skipped and
+counted; reading stops at the first record cut short (the cut chunk's complete first records
+are kept). A log cut before its ``hsitool`` metadata record (written last) gets a synthesized
+one (``converter = recover``, dataset and run from the agent ids, the recovered counts) so
+every later stage reads it.
 """
 
 from __future__ import annotations
 
-import io
-import struct
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any
+from typing import TYPE_CHECKING, Any
+
+from mcap.opcode import Opcode
 
 from hsitool.errors import InputError
 
-__all__ = ["RecoverSummary", "recover"]
+if TYPE_CHECKING:
+    from hsitool.ingest.mcapwalk import Record
 
-_OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 0x03, 0x04, 0x05, 0x06
-_OP_DATA_END, _OP_METADATA, _OP_FOOTER = 0x0F, 0x0C, 0x02
-_MAX_RECORD = 1 << 31  # a record claiming more is corrupt (chunks are a few MB)
+__all__ = ["RecoverSummary", "recover"]
 
 
 @dataclass
@@ -74,35 +74,31 @@ class _Copier:
         self.messages = 0
 
     def record(self, op: int, body: bytes) -> None:
-        from mcap.data_stream import ReadDataStream
-        from mcap.records import Channel, Message, Schema
+        from hsitool.ingest.mcapwalk import parse_record
 
-        stream = ReadDataStream(io.BytesIO(body))
-        if op == _OP_SCHEMA:
-            s = Schema.read(stream)
-            if s.id not in self.schemas:
-                self.schemas[s.id] = self.w.register_schema(s.name, s.encoding, s.data)
-            for pending in [c for c in self.pending_channels.values() if c.schema_id == s.id]:
+        r = parse_record(op, body)
+        if op == Opcode.SCHEMA:
+            if r.id not in self.schemas:
+                self.schemas[r.id] = self.w.register_schema(r.name, r.encoding, r.data)
+            for pending in [c for c in self.pending_channels.values() if c.schema_id == r.id]:
                 del self.pending_channels[pending.id]
                 self._register(pending)
-        elif op == _OP_CHANNEL:
-            c = Channel.read(stream)
-            if c.id in self.channels:
+        elif op == Opcode.CHANNEL:
+            if r.id in self.channels:
                 return
-            if c.schema_id in self.schemas:
-                self._register(c)
+            if r.schema_id in self.schemas:
+                self._register(r)
             else:  # its Schema record comes later (readers accept that order): wait for it
-                self.pending_channels[c.id] = c
-        elif op == _OP_MESSAGE:
-            m = Message.read(stream, len(body))
-            new = self.channels.get(m.channel_id)
+                self.pending_channels[r.id] = r
+        elif op == Opcode.MESSAGE:
+            new = self.channels.get(r.channel_id)
             if new is None:
                 return  # a message before (or without) its channel: not recoverable
-            self.w.add_message(new, m.log_time, m.data)
+            self.w.add_message(new, r.log_time, r.data)
             self.messages += 1
-            topic = self.topics[m.channel_id]
+            topic = self.topics[r.channel_id]
             self.summary_topics[topic] = self.summary_topics.get(topic, 0) + 1
-            self._count(topic, m.data)
+            self._count(topic, r.data)
 
     def _register(self, c: Any) -> None:
         self.channels[c.id] = self.w.register_channel(
@@ -111,42 +107,16 @@ class _Copier:
         self.topics[c.id] = c.topic
 
     def _count(self, topic: str, data: bytes) -> None:
-        from hsitool.ingest.reader import _points_bytes
+        from hsitool.ingest.points import points_bytes
         from hsitool.ingest.schema import AGENTS_TOPIC, TRACKS_TOPIC
 
         if topic == TRACKS_TOPIC:
             try:
-                self.states += _points_bytes(data)[0]
+                self.states += points_bytes(data)[0]
             except Exception:  # a foreign layout the reader would refuse: count the message
                 return
         elif topic == AGENTS_TOPIC:
             self.agents.add(len(self.agents))
-
-
-def _records(fh: IO[bytes], src: Path, size: int, summary: RecoverSummary) -> Any:
-    """Yield (offset, opcode, body) of complete records; sets where and why reading stopped."""
-    from hsitool.ingest.mcapfile import MAGIC
-
-    if fh.read(len(MAGIC)) != MAGIC:
-        raise InputError(src, "not an MCAP file (no MCAP magic at byte 0)")
-    pos = len(MAGIC)
-    while True:
-        head = fh.read(9)
-        if len(head) < 9:
-            summary.stopped_at, summary.reason = pos, "end of file inside the data section"
-            return
-        op, length = struct.unpack("<BQ", head)
-        if length > _MAX_RECORD or pos + 9 + length > size:
-            summary.stopped_at, summary.reason = pos, "record cut short or corrupt length"
-            if op == _OP_CHUNK and length <= _MAX_RECORD:  # the cut chunk: its intact prefix
-                yield pos, op, head, fh.read(length)
-            return
-        body = fh.read(length)
-        yield pos, op, head, body
-        if op in (_OP_DATA_END, _OP_FOOTER):
-            summary.complete = True
-            return
-        pos += 9 + length
 
 
 def recover(src: str | Path, out: str | Path, *, force: bool = False) -> RecoverSummary:
@@ -158,7 +128,8 @@ def recover(src: str | Path, out: str | Path, *, force: bool = False) -> Recover
     """
     from hsitool import __version__
     from hsitool.atomic import atomic_path
-    from hsitool.ingest.mcapfile import ChunkError, McapChunkWriter, decompress_chunk
+    from hsitool.ingest.mcapfile import McapChunkWriter
+    from hsitool.ingest.mcapwalk import FileWalker, RecordError
     from hsitool.ingest.schema import GOALS_TOPIC, METADATA_NAME, seal_metadata
     from hsitool.outputs import file_output, guard
 
@@ -171,38 +142,28 @@ def recover(src: str | Path, out: str | Path, *, force: bool = False) -> Recover
         raise InputError(out, "the output would overwrite the broken input; choose another -o")
     guard([file_output(out, "mcap")], [src], force=force)
     summary = RecoverSummary(path=str(out))
-    size = src.stat().st_size
     readable = _readable_states(src)
     with atomic_path(out) as tmp:
         with open(tmp, "wb") as dst, open(src, "rb") as fh:
             w = McapChunkWriter(dst, library=f"hsitool {__version__} recover")
             copy = _Copier(w)
             kept_meta: list[tuple[str, dict[str, str]]] = []
-            for offset, op, head, body in _records(fh, src, size, summary):
-                if op == _OP_CHUNK and 9 + len(body) < struct.unpack_from("<Q", head, 1)[0] + 9:
-                    inner = _cut_chunk_records(body)  # the last chunk, cut: no CRC to check
-                    summary.partial_messages = sum(1 for iop, _b in inner if iop == _OP_MESSAGE)
-                    for iop, ibody in inner:
-                        copy.record(iop, ibody)
-                elif op == _OP_CHUNK:
-                    try:
-                        records = decompress_chunk(head + body, offset)
-                        inner = list(_inner_records(records, offset))
-                    except ChunkError:
-                        summary.bad_chunks += 1
-                        continue
-                    summary.chunks += 1
-                    for iop, ibody in inner:
-                        copy.record(iop, ibody)
-                elif op == _OP_METADATA:
-                    rec = _metadata_record(body)
-                    if rec is not None:
-                        kept_meta.append(rec)
-                elif op in (_OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE):
-                    try:
+            walker = FileWalker(fh, src, keep_cut={Opcode.CHUNK})
+            for rec in walker:
+                if rec.op == Opcode.CHUNK:
+                    for op, body in _chunk_records(rec, summary):
                         copy.record(op, body)
-                    except Exception:  # a corrupt structural record outside chunks: skipped
+                elif rec.op == Opcode.METADATA:
+                    kept = _metadata_record(rec.body)
+                    if kept is not None:
+                        kept_meta.append(kept)
+                elif rec.op in (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.MESSAGE):
+                    try:
+                        copy.record(rec.op, rec.body)
+                    except RecordError:  # a corrupt structural record outside chunks: skipped
                         continue
+            summary.complete = walker.complete
+            summary.stopped_at, summary.reason = walker.stopped_at, walker.reason
             summary.messages = copy.messages
             summary.states = copy.states
             summary.agents = len(copy.agents)
@@ -225,14 +186,12 @@ def recover(src: str | Path, out: str | Path, *, force: bool = False) -> Recover
 def _metadata_record(body: bytes) -> tuple[str, dict[str, str]] | None:
     """(name, record) of an intact metadata record; None for a corrupt one or an ``hsitool``
     record failing its CRC (lost: a record is synthesised)."""
-    from mcap.data_stream import ReadDataStream
-    from mcap.records import Metadata
-
+    from hsitool.ingest.mcapwalk import RecordError, parse_record
     from hsitool.ingest.schema import METADATA_CRC_KEY, METADATA_NAME, metadata_crc
 
     try:
-        rec = Metadata.read(ReadDataStream(io.BytesIO(body)))
-    except Exception:  # a corrupt metadata record: skipped
+        rec = parse_record(Opcode.METADATA, body)
+    except RecordError:  # a corrupt metadata record: skipped
         return None
     meta = dict(rec.metadata)
     if rec.name == METADATA_NAME:
@@ -275,49 +234,30 @@ def _check_output(src: Path, tmp: Path, summary: RecoverSummary, readable: int) 
     summary.states = states
 
 
-def _cut_chunk_records(body: bytes) -> list[tuple[int, bytes]]:
-    """The complete records at the start of a zstd / lz4 / plain chunk cut short."""
+def _chunk_records(rec: Record, summary: RecoverSummary) -> list[tuple[int, bytes]]:
+    """(opcode, body) of the records of a chunk: all of them when its CRC and records are
+    intact (a bad one is counted and gives none), the complete ones at the start of a chunk
+    cut short by the end of the file (no CRC to check)."""
+    from hsitool.ingest.mcapwalk import (
+        ChunkError,
+        buffer_records,
+        cut_chunk_prefix,
+        decompress_chunk,
+    )
+
+    if not rec.complete:
+        data = cut_chunk_prefix(rec.data)
+        inner = [(op, data[a:b]) for op, a, b in buffer_records(data, rec.offset, partial=True)]
+        summary.partial_messages = sum(1 for op, _b in inner if op == Opcode.MESSAGE)
+        return inner
     try:
-        off = 28
-        clen = struct.unpack_from("<I", body, off)[0]
-        comp = body[off + 4 : off + 4 + clen].decode()
-        data = body[off + 4 + clen + 8 :]
-        if comp == "zstd":
-            import zstandard
-
-            prefix = zstandard.ZstdDecompressor().decompressobj().decompress(data)
-        elif comp == "lz4":
-            import lz4.frame
-
-            prefix = lz4.frame.LZ4FrameDecompressor().decompress(data)
-        else:
-            prefix = data
-    except Exception:  # header cut, or the decoder stops at the cut: nothing to salvage
+        data = decompress_chunk(rec.data, rec.offset)
+        inner = [(op, data[a:b]) for op, a, b in buffer_records(data, rec.offset)]
+    except ChunkError:
+        summary.bad_chunks += 1
         return []
-    out: list[tuple[int, bytes]] = []
-    pos = 0
-    while pos + 9 <= len(prefix):
-        op, length = struct.unpack_from("<BQ", prefix, pos)
-        if pos + 9 + length > len(prefix):
-            break
-        out.append((op, prefix[pos + 9 : pos + 9 + length]))
-        pos += 9 + length
-    return out
-
-
-def _inner_records(data: bytes, offset: int) -> Any:
-    """(opcode, body) of the records of a decompressed chunk."""
-    from hsitool.ingest.mcapfile import ChunkError
-
-    pos, n = 0, len(data)
-    while pos < n:
-        if pos + 9 > n:
-            raise ChunkError(offset, f"record at {pos} cut short")
-        op, length = struct.unpack_from("<BQ", data, pos)
-        if pos + 9 + length > n:
-            raise ChunkError(offset, f"record at {pos} runs past the chunk")
-        yield op, data[pos + 9 : pos + 9 + length]
-        pos += 9 + length
+    summary.chunks += 1
+    return inner
 
 
 def _recovered_metadata(

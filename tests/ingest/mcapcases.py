@@ -5,31 +5,25 @@ foreign JSON logs. Each function reads ``src`` and writes ``dst``."""
 from __future__ import annotations
 
 import json
-import struct
 from pathlib import Path
 
-from hsitool.ingest.mcapfile import MAGIC, McapChunkWriter
-
-_OP_SCHEMA, _OP_CHANNEL, _OP_CHUNK, _OP_MESSAGE_INDEX, _OP_DATA_END = 0x03, 0x04, 0x06, 0x07, 0x0F
+from hsitool.ingest.mcapfile import McapChunkWriter
+from hsitool.ingest.mcapwalk import MAGIC, Opcode, buffer_records
 
 
 def records(data: bytes) -> list[tuple[int, int, bytes]]:
     """(offset, opcode, whole record) of every record between the magics."""
-    out, pos = [], len(MAGIC)
-    while pos + 9 <= len(data) - len(MAGIC):
-        op, length = struct.unpack_from("<BQ", data, pos)
-        out.append((pos, op, data[pos : pos + 9 + length]))
-        pos += 9 + length
-    return out
+    inner = data[len(MAGIC) : -len(MAGIC)]
+    return [(len(MAGIC) + a - 9, op, inner[a - 9 : b]) for op, a, b in buffer_records(inner, 0)]
 
 
 def _chunk_groups(recs: list[tuple[int, int, bytes]]) -> list[list[int]]:
     """Indices of each chunk record with the message-index records that follow it."""
     groups: list[list[int]] = []
     for i, (_o, op, _r) in enumerate(recs):
-        if op == _OP_CHUNK:
+        if op == Opcode.CHUNK:
             groups.append([i])
-        elif op == _OP_MESSAGE_INDEX and groups:
+        elif op == Opcode.MESSAGE_INDEX and groups:
             groups[-1].append(i)
     return groups
 
@@ -61,7 +55,7 @@ def channel_before_schema(src: Path, dst: Path) -> Path:
     """The first Channel record moved before the first Schema record."""
     recs = [r for _o, _op, r in records(src.read_bytes())]
     ops = [r[0] for r in recs]
-    s, c = ops.index(_OP_SCHEMA), ops.index(_OP_CHANNEL)
+    s, c = ops.index(Opcode.SCHEMA), ops.index(Opcode.CHANNEL)
     channel = recs.pop(c)
     recs.insert(s, channel)
     return _write(dst, recs)

@@ -1,4 +1,5 @@
-"""The hand-written MCAP chunk writer and reader (ingest.mcapfile) against the mcap library."""
+"""The hand-written MCAP chunk writer (ingest.mcapfile) against the mcap library (its reading
+side is tests/ingest/test_mcapwalk.py)."""
 
 from __future__ import annotations
 
@@ -8,15 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from mcap.reader import make_reader
-from mcap.writer import Writer
 
 from hsitool.errors import OptionError
-from hsitool.ingest.mcapfile import (
-    Compression,
-    McapChunkWriter,
-    chunks_in_time_order,
-    iter_chunk_messages,
-)
+from hsitool.ingest.mcapfile import Compression, McapChunkWriter
 from hsitool.ingest.writer import SourceInfo, TrackWriter
 
 
@@ -85,57 +80,3 @@ def test_unknown_compression_is_an_option_error(tmp_path: Path, bad: str) -> Non
         TrackWriter(out, SourceInfo("d", "src", "test"), compression=bad)
     assert list(tmp_path.iterdir()) == []
     assert [c.value for c in Compression] == ["none", "zstd", "lz4"]
-
-
-@pytest.mark.parametrize("window", [(None, None), (0, 10**18), (2_000_000_000, 4_000_000_000)])
-def test_fast_reader_equals_mcap_reader(tmp_path: Path, window: tuple[int | None, int | None]):
-    msgs = _messages(3000, seed=1)
-    path = tmp_path / "f.mcap"
-    _write(path, msgs, "zstd")
-    lo, hi = window
-    with path.open("rb") as fh:
-        summary = make_reader(fh).get_summary()
-        assert summary is not None and chunks_in_time_order(summary.chunk_indexes)
-        fast = list(iter_chunk_messages(fh, summary.chunk_indexes, {1}, lo, hi))
-    expected = [
-        (stamp, ch, data)
-        for ch, stamp, data in msgs
-        if ch == 1 and (lo is None or stamp >= lo) and (hi is None or stamp < hi)
-    ]
-    assert [m[0] for m in fast] == sorted(m[0] for m in expected)
-    assert sorted(fast) == sorted(expected)
-
-
-def test_overlapping_chunks_are_detected(tmp_path: Path) -> None:
-    """A file from another writer whose chunks overlap in time is not given to the fast
-    reader (which assumes time-ordered chunks)."""
-    path = tmp_path / "overlap.mcap"
-    with path.open("wb") as fh:
-        w = Writer(fh, chunk_size=200)
-        w.start()
-        sid = w.register_schema("s", "raw", b"")
-        ch = w.register_channel("/a", "raw", sid)
-        for stamp in [*range(0, 100, 10), *range(5, 100, 10)]:  # two interleaved passes
-            w.add_message(ch, stamp, b"x" * 40, stamp)
-        w.finish()
-    with path.open("rb") as fh:
-        summary = make_reader(fh).get_summary()
-        assert summary is not None and len(summary.chunk_indexes) > 2
-        assert not chunks_in_time_order(summary.chunk_indexes)
-
-
-def test_fast_reader_sorts_messages_within_a_chunk(tmp_path: Path) -> None:
-    path = tmp_path / "f.mcap"
-    with path.open("wb") as fh:
-        w = McapChunkWriter(fh, chunk_size=1 << 20, compression="zstd")
-        sid = w.register_schema("s", "raw", b"")
-        a = w.register_channel("/a", "raw", sid, {})
-        b = w.register_channel("/b", "raw", sid, {})
-        for stamp, ch in [(30, a), (10, b), (20, a), (5, b)]:
-            w.add_message(ch, stamp, bytes([stamp]))
-        w.finish()
-    with path.open("rb") as fh:
-        summary = make_reader(fh, validate_crcs=True).get_summary()
-        assert summary is not None
-        got = list(iter_chunk_messages(fh, summary.chunk_indexes, {a, b}))
-    assert [m[0] for m in got] == [5, 10, 20, 30]

@@ -184,7 +184,7 @@ def test_viewer_channels_do_not_depend_on_batch_sizes(tmp_path: Path, log: Path)
 def test_file_stays_in_log_time_order(log: Path) -> None:
     from mcap.reader import make_reader
 
-    from hsitool.ingest.mcapfile import chunks_in_time_order
+    from hsitool.ingest.mcapwalk import chunks_in_time_order
 
     with open(log, "rb") as fh:
         reader = make_reader(fh)
