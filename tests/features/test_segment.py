@@ -9,7 +9,7 @@ import numpy as np
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
-from hsitool.features import compute_features, load_features
+from hsitool.features import FeatureParams, compute_features, load_features
 from hsitool.features.store import part_files
 
 
@@ -20,7 +20,7 @@ def test_part_files_required_numbers_key_statistics(log_factory, tmp_path: Path)
         "b": {"t": t, "x": np.full_like(t, -50.0), "y": t / 10, "kind": "robot"},  # no goal
     }
     log = log_factory(agents, goals=[("G", 1.9, 0.0, 0.3)])
-    compute_features(log, tmp_path / "f", scenario="moving-obstacles")
+    compute_features(log, tmp_path / "f", FeatureParams(scenario="moving-obstacles"))
     (part,) = part_files(tmp_path / "f")
     meta = pq.read_metadata(part)
     schema = meta.schema.to_arrow_schema()
