@@ -256,10 +256,8 @@ def iter_chunk_messages(
             where[0] = ci.chunk_start_offset
         if end is not None and ci.message_start_time >= end:
             break
-        if start is not None and ci.message_end_time < start:
+        if not _wanted(ci, channel_ids, start):
             continue
-        if ci.message_index_offsets and not channel_ids & ci.message_index_offsets.keys():
-            continue  # no message of these channels in this chunk
         stream.seek(ci.chunk_start_offset)
         rec = stream.read(ci.chunk_length)
         if len(rec) < ci.chunk_length or rec[0] != Opcode.CHUNK:
@@ -272,6 +270,14 @@ def iter_chunk_messages(
         if crc_done is not None and crc_done.result() != crc:
             raise ChunkError(ci.chunk_start_offset, "CRC mismatch (the chunk is corrupt)")
         yield from out
+
+
+def _wanted(ci: ChunkIndex, channel_ids: set[int], start: int | None) -> bool:
+    """Whether the chunk may hold messages of ``channel_ids`` from ``start`` on."""
+    if start is not None and ci.message_end_time < start:
+        return False
+    indexed = ci.message_index_offsets
+    return not indexed or bool(channel_ids & indexed.keys())
 
 
 def chunks_in_time_order(chunk_indexes: Sequence[ChunkIndex]) -> bool:

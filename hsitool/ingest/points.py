@@ -57,24 +57,38 @@ def _standard_prefix() -> bytes:
 
 def points_bytes(data: bytes) -> tuple[int, bytes]:
     """(number of points, packed bytes in :data:`POINT_DTYPE`) of one /tracks payload."""
+    return _sliced(data) or _decoded(data)
+
+
+def _sliced(data: bytes) -> tuple[int, bytes] | None:
+    """TrackWriter's layout (the template, then timestamp and data: fields 1 and 6) sliced
+    out without decoding; None for any other layout."""
+    prefix = _standard_prefix()
+    if not data.startswith(prefix):
+        return None
+    pos = len(prefix)
+    if data[pos] != 0x0A or data[pos + 1] >= 0x80:
+        return None
+    pos += 2 + data[pos + 1]
+    if data[pos] != 0x32:
+        return None
+    length, shift, pos = 0, 0, pos + 1
+    while True:
+        byte = data[pos]
+        length |= (byte & 0x7F) << shift
+        pos += 1
+        if byte < 0x80:
+            break
+        shift += 7
+    if pos + length != len(data) or length % POINT_DTYPE.itemsize:
+        return None
+    return length // POINT_DTYPE.itemsize, data[pos:]
+
+
+def _decoded(data: bytes) -> tuple[int, bytes]:
+    """Any PointCloud layout, decoded and converted by field name and offset."""
     from foxglove_schemas_protobuf.PointCloud_pb2 import PointCloud
 
-    prefix = _standard_prefix()
-    if data.startswith(prefix):  # TrackWriter's layout: template, timestamp, data (fields 1, 6)
-        pos = len(prefix)
-        if data[pos] == 0x0A and data[pos + 1] < 0x80:
-            pos += 2 + data[pos + 1]
-            if data[pos] == 0x32:
-                length, shift, pos = 0, 0, pos + 1
-                while True:
-                    byte = data[pos]
-                    length |= (byte & 0x7F) << shift
-                    pos += 1
-                    if byte < 0x80:
-                        break
-                    shift += 7
-                if pos + length == len(data) and length % POINT_DTYPE.itemsize == 0:
-                    return length // POINT_DTYPE.itemsize, data[pos:]
     m = PointCloud.FromString(data)
     stride = m.point_stride
     if stride <= 0:

@@ -173,7 +173,7 @@ def _iter_payloads(
     """(log_time ns, topic, data, chunk byte offset or -1) of the topics' messages in time
     order (fast path for files whose chunks do not overlap in time, the mcap reader otherwise);
     chunk CRCs are checked on both paths."""
-    from hsitool.ingest.mcapwalk import ChunkError, chunks_in_time_order, iter_chunk_messages
+    from hsitool.ingest.mcapwalk import chunks_in_time_order
 
     lo = seconds_to_ns(min(max(start, 0.0), MAX_TIME_S)) if start is not None else None
     hi = seconds_to_ns(min(max(end, 0.0), MAX_TIME_S)) if end is not None else None
@@ -188,21 +188,7 @@ def _iter_payloads(
             and summary.chunk_indexes
             and chunks_in_time_order(summary.chunk_indexes)
         ):
-            topic_of = {c.id: c.topic for c in summary.channels.values() if c.topic in topics}
-            where = [-1]
-            try:
-                for stamp, ch, data in iter_chunk_messages(
-                    fh, summary.chunk_indexes, set(topic_of), lo, hi, where
-                ):
-                    yield stamp, topic_of[ch], data, where[0]
-            except ChunkError as err:
-                raise InputError(
-                    path, f"corrupt MCAP {err} (channels {_chunk_topics(summary, err.offset)})"
-                ) from err
-            except (ValueError, struct.error, OSError) as err:
-                raise InputError(
-                    path, f"corrupt MCAP chunk at byte {where[0]} ({type(err).__name__}: {err})"
-                ) from err
+            yield from _chunked_payloads(path, fh, summary, topics, lo, hi)
             return
     finally:
         fh.close()
@@ -213,6 +199,36 @@ def _iter_payloads(
         kw["ending_before"] = hi
     for channel, msg in _iter_raw(path, topics, **kw):
         yield msg.log_time, channel.topic, msg.data, -1
+
+
+def _chunked_payloads(
+    path: str | Path,
+    fh: IO[bytes],
+    summary: Summary,
+    topics: Sequence[str],
+    lo: int | None,
+    hi: int | None,
+) -> Iterator[tuple[int, str, bytes, int]]:
+    """:func:`_iter_payloads` of a log whose chunks are in time order: chunk by chunk
+    (:func:`hsitool.ingest.mcapwalk.iter_chunk_messages`); a bad chunk is an InputError naming
+    its byte offset and the channels its index lists."""
+    from hsitool.ingest.mcapwalk import ChunkError, iter_chunk_messages
+
+    topic_of = {c.id: c.topic for c in summary.channels.values() if c.topic in topics}
+    where = [-1]
+    try:
+        for stamp, ch, data in iter_chunk_messages(
+            fh, summary.chunk_indexes, set(topic_of), lo, hi, where
+        ):
+            yield stamp, topic_of[ch], data, where[0]
+    except ChunkError as err:
+        raise InputError(
+            path, f"corrupt MCAP {err} (channels {_chunk_topics(summary, err.offset)})"
+        ) from err
+    except (ValueError, struct.error, OSError) as err:
+        raise InputError(
+            path, f"corrupt MCAP chunk at byte {where[0]} ({type(err).__name__}: {err})"
+        ) from err
 
 
 def _chunk_topics(summary: Summary, offset: int) -> str:

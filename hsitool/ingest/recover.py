@@ -21,7 +21,7 @@ from mcap.opcode import Opcode
 from hsitool.errors import InputError
 
 if TYPE_CHECKING:
-    from hsitool.ingest.mcapwalk import Record
+    from hsitool.ingest.mcapwalk import FileWalker, Record
 
 __all__ = ["RecoverSummary", "recover"]
 
@@ -129,7 +129,7 @@ def recover(src: str | Path, out: str | Path, *, force: bool = False) -> Recover
     from hsitool import __version__
     from hsitool.atomic import atomic_path
     from hsitool.ingest.mcapfile import McapChunkWriter
-    from hsitool.ingest.mcapwalk import FileWalker, RecordError
+    from hsitool.ingest.mcapwalk import FileWalker
     from hsitool.ingest.schema import GOALS_TOPIC, METADATA_NAME, seal_metadata
     from hsitool.outputs import file_output, guard
 
@@ -147,23 +147,7 @@ def recover(src: str | Path, out: str | Path, *, force: bool = False) -> Recover
         with open(tmp, "wb") as dst, open(src, "rb") as fh:
             w = McapChunkWriter(dst, library=f"hsitool {__version__} recover")
             copy = _Copier(w)
-            kept_meta: list[tuple[str, dict[str, str]]] = []
-            walker = FileWalker(fh, src, keep_cut={Opcode.CHUNK})
-            for rec in walker:
-                if rec.op == Opcode.CHUNK:
-                    for op, body in _chunk_records(rec, summary):
-                        copy.record(op, body)
-                elif rec.op == Opcode.METADATA:
-                    kept = _metadata_record(rec.body)
-                    if kept is not None:
-                        kept_meta.append(kept)
-                elif rec.op in (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.MESSAGE):
-                    try:
-                        copy.record(rec.op, rec.body)
-                    except RecordError:  # a corrupt structural record outside chunks: skipped
-                        continue
-            summary.complete = walker.complete
-            summary.stopped_at, summary.reason = walker.stopped_at, walker.reason
+            kept_meta = _copy_records(FileWalker(fh, src, keep_cut={Opcode.CHUNK}), copy, summary)
             summary.messages = copy.messages
             summary.states = copy.states
             summary.agents = len(copy.agents)
@@ -181,6 +165,32 @@ def recover(src: str | Path, out: str | Path, *, force: bool = False) -> Recover
             w.finish()
         _check_output(src, tmp, summary, readable)
     return summary
+
+
+def _copy_records(
+    walker: FileWalker, copy: _Copier, summary: RecoverSummary
+) -> list[tuple[str, dict[str, str]]]:
+    """Copy the intact records the walker reads; the metadata records kept, in file order (the
+    walker's stop and why go into ``summary``)."""
+    from hsitool.ingest.mcapwalk import RecordError
+
+    kept_meta: list[tuple[str, dict[str, str]]] = []
+    for rec in walker:
+        if rec.op == Opcode.CHUNK:
+            for op, body in _chunk_records(rec, summary):
+                copy.record(op, body)
+        elif rec.op == Opcode.METADATA:
+            kept = _metadata_record(rec.body)
+            if kept is not None:
+                kept_meta.append(kept)
+        elif rec.op in (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.MESSAGE):
+            try:
+                copy.record(rec.op, rec.body)
+            except RecordError:  # a corrupt structural record outside chunks: skipped
+                continue
+    summary.complete = walker.complete
+    summary.stopped_at, summary.reason = walker.stopped_at, walker.reason
+    return kept_meta
 
 
 def _metadata_record(body: bytes) -> tuple[str, dict[str, str]] | None:
