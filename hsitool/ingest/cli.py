@@ -11,7 +11,7 @@ import typer
 
 from hsitool.cliparams import params_command
 from hsitool.ingest.convert import FORMATS
-from hsitool.ingest.params import INGEST_PARAMS, GoalOptions, ingest_params
+from hsitool.ingest.params import INGEST_PARAMS, Format, GoalOptions, ingest_params
 from hsitool.params import OutputOptions
 
 __all__ = ["ingest_app", "register"]
@@ -21,29 +21,30 @@ ingest_app = typer.Typer(
     no_args_is_help=True,
 )
 
-_HELP = {
-    "thor": (
+#: (SRC help, command help) of each converted format
+_HELP: dict[str, tuple[str, str]] = {
+    Format.THOR: (
         "THÖR run: Qualisys marker .tsv or MATLAB .mat.",
         """Convert a THÖR run (Qualisys TSV or MAT rigid bodies) to MCAP.
 
     Example: hsitool ingest thor Exp_1_run_1.tsv -o Exp_1_run_1.mcap --goals thor-exp1
     """,
     ),
-    "thor-magni": (
+    Format.MAGNI: (
         "THÖR-MAGNI recording CSV (16 header rows).",
         """Convert a THÖR-MAGNI recording (centroids, roles, duplicate frames dropped) to MCAP.
 
     Example: hsitool ingest thor-magni THOR-Magni_120522_SC1A_R1.csv -o sc1a_r1.mcap
     """,
     ),
-    "atc": (
+    Format.ATC: (
         "ATC day file atc-YYYYMMDD.csv (no header, 8 columns).",
         """Convert an ATC day file (streamed in blocks; ids namespaced by date) to MCAP.
 
     Example: hsitool ingest atc atc-20121114.csv -o atc-20121114.mcap --goals atc
     """,
     ),
-    "csv": (
+    Format.CSV: (
         "Long-format track file, one row per agent-sample.",
         """Convert a generic CSV / whitespace track file (ETH/UCY obsmat, derived datasets) to MCAP.
 
@@ -53,7 +54,7 @@ _HELP = {
     --time-scale, e.g. 0.0667 s per frame for seq_eth). Files ordered by track are sorted.
     """,
     ),
-    "ros": (
+    Format.ROS: (
         "ROS 1 .bag, ROS 2 bag folder (metadata.yaml) or ROS 2 .mcap file.",
         """Convert a ROS recording (people, robot, goals, tf) to MCAP, without a ROS install.
 
