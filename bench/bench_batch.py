@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 from hsitool.batch import open_client, run
+from hsitool.batch.params import BatchParams
 from hsitool.sim import simulate, write_atc_csv, write_goals_csv
 
 
@@ -74,12 +75,10 @@ def main() -> None:
                 summary = run(
                     inputs,
                     root / f"out{workers}",
+                    BatchParams(scheduler=client.scheduler.address, resume=False, pool=False),
                     fmt="atc",
                     stages=stages,
-                    scheduler=client.scheduler.address,
-                    resume=False,
                     stage_options=options,
-                    pool=False,
                 )
                 took = time.perf_counter() - t1
             if not summary.ok:

@@ -24,6 +24,7 @@ import numpy as np
 import pyarrow as pa
 
 from hsitool.features import FeaturesSummary, compute_features
+from hsitool.features.params import FeatureParams
 from hsitool.ingest import SourceInfo, TrackWriter, read_tracks
 
 GOALS = [
@@ -93,7 +94,9 @@ def main() -> None:
         log = Path(tmp) / "bench.mcap"
         generate(log, args.rows, args.agents)
         # one small run first, so that imports (scipy.spatial, pandas via pyarrow) are not timed
-        compute_features(log, Path(tmp) / "warm-up", scenario="moving-obstacles", rate=0.5)
+        compute_features(
+            log, Path(tmp) / "warm-up", FeatureParams(scenario="moving-obstacles", rate=0.5)
+        )
         reads = [
             _timed(lambda: sum(b.num_rows for b in read_tracks(log))) for _ in range(args.repeat)
         ]
@@ -109,7 +112,9 @@ def main() -> None:
             runs = []
             for _ in range(args.repeat):
                 shutil.rmtree(out, ignore_errors=True)
-                run = functools.partial(compute_features, log, out, scenario=scenario)
+                run = functools.partial(
+                    compute_features, log, out, FeatureParams(scenario=scenario)
+                )
                 runs.append(_timed(run))
             wall, cpu = min(r[0] for r in runs), min(r[1] for r in runs)
             s = runs[0][2]

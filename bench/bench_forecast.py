@@ -23,6 +23,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np
 
+from hsitool.features.params import FeatureParams
+
 
 def _prepare(root: Path) -> tuple[object, object, object, np.ndarray]:
     from hsitool.causal import CausalGraph, run_discover
@@ -35,7 +37,7 @@ def _prepare(root: Path) -> tuple[object, object, object, np.ndarray]:
 
     sim = simulate("human-goal", seed=2, n_agents=8, duration=200, rate=2.5)
     log = write_mcap(sim, root / "sim.mcap")
-    compute_features(log, root / "f", rate=2.5)
+    compute_features(log, root / "f", FeatureParams(rate=2.5))
     run_discover(root / "f", root / "g")
     table = load_features(root / "f", columns=TRAIN_COLUMNS)
     graph = CausalGraph.read(root / "g" / "graph.json")

@@ -27,6 +27,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np
 
+from hsitool.features.params import FeatureParams
+
 NAMES = ["x0", "x1", "x2"]
 SCM_TRUTH = {(0, 0), (1, 1), (2, 2), (0, 1), (1, 2)}
 
@@ -63,7 +65,7 @@ def sim_series(
         log = Path(tmp) / "sim.mcap"
         write_mcap(res, log)
         feat = Path(tmp) / "feat"
-        compute_features(log, feat, scenario="human-goal", rate=rate)
+        compute_features(log, feat, FeatureParams(scenario="human-goal", rate=rate))
         table = load_features(feat, only_kept=True)
         data: dict[int, np.ndarray] = {}
         total = 0

@@ -38,6 +38,9 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import pyarrow as pa
 import pyarrow.compute as pc
 
+from hsitool.causal.params import DiscoverParams
+from hsitool.features.params import FeatureParams
+
 WINDOW, STEP, RATE = 90.0, 10.0, 10.0
 
 
@@ -97,8 +100,8 @@ def baseline(log_window: Path, test: str, cap: int | None, tmp: Path) -> tuple[f
     from hsitool.features import compute_features
 
     wall, cpu = time.perf_counter(), time.process_time()
-    compute_features(log_window, tmp / "f", scenario="moving-obstacles", rate=RATE)
-    discover(tmp / "f", test=test, skip_bad_agents=True, max_samples=cap)
+    compute_features(log_window, tmp / "f", FeatureParams(scenario="moving-obstacles", rate=RATE))
+    discover(tmp / "f", DiscoverParams(test=test, strict=not (True), max_samples=cap))
     return time.perf_counter() - wall, time.process_time() - cpu
 
 

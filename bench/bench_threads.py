@@ -35,6 +35,8 @@ from typing import Any
 
 import numpy as np
 
+from hsitool.causal.params import DiscoverParams
+from hsitool.features.params import FeatureParams
 from hsitool.threads import THREADS_ENV
 
 
@@ -94,7 +96,9 @@ def thor_like_case(tmp: Path, rows: int) -> Callable[[], Any]:
     tsv = write_thor_tsv(res, tmp / "Exp_1_run_1.tsv")
     goals = write_goals_csv(res, tmp / "goals.csv")
     convert(tsv, tmp / "run.mcap", fmt="thor", goals=goals)
-    compute_features(tmp / "run.mcap", tmp / "feat", scenario="human-goal", rate=rate)
+    compute_features(
+        tmp / "run.mcap", tmp / "feat", FeatureParams(scenario="human-goal", rate=rate)
+    )
     n = 0
     import pyarrow.parquet as pq
 
@@ -106,8 +110,10 @@ def thor_like_case(tmp: Path, rows: int) -> Callable[[], Any]:
     def run() -> Any:
         clear_null_cache()
         count[0] += 1
-        graph = run_discover(  # the pipeline's discover step, its defaults
-            tmp / "feat", tmp / f"graph{count[0]}", max_samples=auto_max_samples("gpdc-fast")
+        graph = run_discover(
+            tmp / "feat",
+            tmp / f"graph{count[0]}",
+            DiscoverParams(max_samples=auto_max_samples("gpdc-fast")),
         )
         return sorted((lk.source, lk.target) for lk in graph.links)
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from hsitool.batch import run
+from hsitool.batch.params import BatchParams
 from hsitool.sim import simulate, write_goals_csv, write_thor_tsv
 from hsitool.view.samples import example_args
 
@@ -38,10 +39,9 @@ def main(out_dir: Path, scheduler: str | None = None) -> None:
     summary = run(
         inputs,
         out_dir / "batch",
+        BatchParams(workers=2, scheduler=scheduler),
         fmt="thor",
         stages=stages,
-        workers=2,
-        scheduler=scheduler,
         stage_options=options,
     )
     for log in summary.logs:
@@ -49,10 +49,9 @@ def main(out_dir: Path, scheduler: str | None = None) -> None:
     again = run(
         inputs,
         out_dir / "batch",
+        BatchParams(workers=2, scheduler=scheduler),
         fmt="thor",
         stages=stages,
-        workers=2,
-        scheduler=scheduler,
         stage_options=options,
     )
     print("second run:", ", ".join(log.status for log in again.logs))

@@ -13,7 +13,9 @@ from __future__ import annotations
 from pathlib import Path
 
 from hsitool.causal import CausalGraph, run_discover
+from hsitool.causal.params import DiscoverParams
 from hsitool.features import compute_features
+from hsitool.features.params import FeatureParams
 from hsitool.view.samples import example_args
 
 
@@ -28,18 +30,17 @@ def show(title: str, graph: CausalGraph) -> None:
 
 def main(out_dir: Path, samples: Path) -> None:
     feats = out_dir / "features"
-    compute_features(samples / "human_goal_thor.mcap", feats, scenario="human-goal", rate=5.0)
+    compute_features(
+        samples / "human_goal_thor.mcap", feats, FeatureParams(scenario="human-goal", rate=5.0)
+    )
 
-    free = run_discover(feats, out_dir / "graph", test="gpdc-fast", seed=0)
+    free = run_discover(feats, out_dir / "graph", DiscoverParams(test="gpdc-fast", seed=0))
     show("learnt from the data:", free)
 
     known = run_discover(
         feats,
         out_dir / "graph_assumed",
-        test="gpdc-fast",
-        seed=0,
-        forbid=("theta_g->v",),
-        require=("v->d_g",),
+        DiscoverParams(test="gpdc-fast", seed=0, forbid=("theta_g->v",), require=("v->d_g",)),
     )
     show("with theta_g->v forbidden and v->d_g required:", known)
     assert not any((lk.source, lk.target) == ("theta_g", "v") for lk in known.links)

@@ -11,12 +11,15 @@ from __future__ import annotations
 from pathlib import Path
 
 from hsitool.features import compute_features, load_features
+from hsitool.features.params import FeatureParams
 from hsitool.view.samples import example_args
 
 
 def main(out_dir: Path, samples: Path) -> None:
     feats = out_dir / "features"
-    compute_features(samples / "human_goal_thor.mcap", feats, scenario="human-goal", rate=5.0)
+    compute_features(
+        samples / "human_goal_thor.mcap", feats, FeatureParams(scenario="human-goal", rate=5.0)
+    )
 
     # pandas, through hsitool's loader (sorted by agent, segment, time)
     df = load_features(feats, columns=["agent_id", "t", "theta_g", "d_g", "v"]).to_pandas()

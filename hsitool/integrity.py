@@ -19,7 +19,7 @@ import hashlib
 import json
 import logging
 import secrets
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -123,25 +123,40 @@ def check_artefact(path: str | Path) -> None:
         )
 
 
-def write_parquet(table: Any, path: str | Path, **options: Any) -> None:
+def write_parquet(
+    table: Any,
+    path: str | Path,
+    *,
+    compression: str = "snappy",
+    use_dictionary: bool | Sequence[str] = True,
+    row_group_size: int | None = None,
+    store_schema: bool = True,
+) -> None:
     """``pyarrow.parquet.write_table`` with page checksums that keeps the table's key-value
-    metadata (the run id) when ``store_schema=False`` (write_table drops it then)."""
+    metadata (the run id) when ``store_schema=False`` (write_table drops it then); the other
+    arguments are pyarrow's (``compression``, ``use_dictionary``, ``row_group_size``)."""
     import pyarrow.parquet as pq
 
     meta = table.schema.metadata
-    row_group_size = options.pop("row_group_size", None)
-    with pq.ParquetWriter(path, table.schema, **PARQUET_CHECKSUMS, **options) as writer:
+    with pq.ParquetWriter(
+        path,
+        table.schema,
+        compression=compression,
+        use_dictionary=use_dictionary,
+        store_schema=store_schema,
+        **PARQUET_CHECKSUMS,
+    ) as writer:
         writer.write_table(table, row_group_size=row_group_size)
         if meta:
             writer.add_key_value_metadata({k.decode(): v.decode() for k, v in meta.items()})
 
 
-def read_parquet(path: str | Path, **options: Any) -> Any:
+def read_parquet(path: str | Path) -> Any:
     """``pyarrow.parquet.read_table`` with page checksums verified (files written without
     them read as before)."""
     import pyarrow.parquet as pq
 
-    return pq.read_table(path, page_checksum_verification=True, **options)
+    return pq.read_table(path, page_checksum_verification=True)
 
 
 def parquet_format() -> Any:

@@ -1,8 +1,8 @@
 """The one-command pipeline: ingest -> features -> discover -> predict -> viz.
 
 ``run_pipeline(src, out_dir, ingest=ThorIngest(...), features=..., discover=..., predict=...,
-viz=...)`` (the stages' parameter objects; omitted ones take their defaults) writes under
-OUT_DIR::
+viz=...)`` (the stages' parameter objects; omitted ones take their defaults; or
+``execute(src, out_dir, RunConfig(...))``) writes under OUT_DIR::
 
     log.mcap        the common-schema log (converted, or a copy of an MCAP input)
     features/       hsitool features output
@@ -23,10 +23,8 @@ from __future__ import annotations
 import dataclasses
 import logging
 import os
-import shutil
-import time
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
@@ -37,6 +35,7 @@ from hsitool.cliparams import params_command
 from hsitool.features.params import FeatureParams
 from hsitool.ingest.params import FORMATS, INGEST_PARAMS, Format, McapIngest
 from hsitool.params import OutputOptions
+from hsitool.steps import LAYOUT_NAMES, STEPS, RunLayout, RunState, same_file
 from hsitool.viz.params import VizParams
 
 if TYPE_CHECKING:
@@ -46,15 +45,18 @@ if TYPE_CHECKING:
 
 __all__ = [
     "FORMATS",
+    "STAGE_NAMES",
     "PipelineResult",
     "cli_config",
     "execute",
     "register",
-    "run_config",
     "run_pipeline",
 ]
 
 log = logging.getLogger(__name__)
+
+#: The stages of a run, in order (:data:`hsitool.steps.STEPS`).
+STAGE_NAMES: tuple[str, ...] = tuple(STEPS)
 
 #: ``--format``: a choice, so a typo lists the valid formats (the one list: ingest's Format).
 FormatName = Format
@@ -85,32 +87,6 @@ class PipelineResult:
     seconds: dict[str, float] = field(default_factory=dict)
 
 
-def _on_training_rows(config: RunConfig) -> DiscoverParams:
-    """Discovery on predict's training rows only (the graph that scores the predictions must
-    not have seen the test rows): ``train_fraction`` from predict unless given."""
-    if config.discover.train_fraction is not None:
-        return config.discover
-    return dataclasses.replace(config.discover, train_fraction=config.predict.train_fraction)
-
-
-def run_config(fmt: str, **options: Any) -> RunConfig:
-    """A :class:`~hsitool.runfile.RunConfig` from a format and flat keyword options, each going
-    to the stages whose parameters have that name (``seed`` to discover and predict)."""
-    from hsitool.errors import OptionError
-    from hsitool.ingest.params import ingest_params
-    from hsitool.runfile import STAGE_PARAMS, RunConfig
-
-    per: dict[str, dict[str, Any]] = {}
-    classes = {"ingest": INGEST_PARAMS.get(fmt, McapIngest), **STAGE_PARAMS}
-    for name, value in options.items():
-        owners = [s for s, c in classes.items() if name in {f.name for f in fields(c)}]
-        if not owners:
-            raise OptionError(name, f"not an option of the pipeline with format {fmt}")
-        for stage in owners:
-            per.setdefault(stage, {})[name] = value
-    return RunConfig(ingest=ingest_params(fmt, per.pop("ingest", {}))).updated(per)
-
-
 def run_pipeline(
     src: str | Path,
     out_dir: str | Path,
@@ -120,32 +96,25 @@ def run_pipeline(
     discover: DiscoverParams | None = None,
     predict: PredictParams | None = None,
     viz: VizParams | bool | None = True,
-    fmt: str | None = None,
+    window: WindowParams | None = None,
     force: bool = False,
-    **options: Any,
 ) -> PipelineResult:
     """Run every stage on one raw log (or MCAP) and write all artefacts under ``out_dir``.
 
-    ``ingest``'s class names the format (``McapIngest()`` for a common-schema log); as a
-    shortcut, ``fmt=`` and flat keyword ``options`` (see :func:`run_config`). ``viz`` None or
-    False writes no recording.
+    ``ingest``'s class names the format (None: ``McapIngest()``, a common-schema log); the
+    other stages' objects default to theirs. ``viz`` None or False writes no recording;
+    ``window`` (with its ``window`` set) adds the sliding-window graphs. The same as
+    :func:`execute` with a :class:`~hsitool.runfile.RunConfig` of these objects.
     """
     from hsitool.runfile import RunConfig
 
-    if ingest is None:
-        base = run_config(fmt or "", **options)
-    elif options or fmt is not None:
-        from hsitool.errors import OptionError
-
-        raise OptionError("fmt", "give either an ingest parameter object or fmt= and options")
-    else:
-        base = RunConfig(ingest=ingest)
-    config = dataclasses.replace(
-        base,
-        features=features or base.features,
-        discover=discover or base.discover,
-        predict=predict or base.predict,
+    config = RunConfig(
+        ingest=ingest or McapIngest(),
+        features=features or FeatureParams(),
+        discover=discover or DiscoverParams(),
+        predict=predict or PredictParams(),
         viz=VizParams() if viz is True else viz or None,
+        window=window or WindowParams(),
     )
     return execute(src, out_dir, config, force=force)
 
@@ -160,115 +129,56 @@ def execute(
     in place (errors name it) and linked, never modified, as ``OUT_DIR/log.mcap``. The run is
     built in a temporary folder beside OUT_DIR and replaces it whole at the end
     (:func:`hsitool.staging.staged_output`): killed at any point, OUT_DIR holds the old run or
-    the new one, never a mix; what else OUT_DIR held is kept.
+    the new one, never a mix; what else OUT_DIR held is kept. The stages are
+    :data:`hsitool.steps.STEPS`, the code path batch runs per log.
     """
     from hsitool.staging import staged_output
+    from hsitool.steps import final_names_in_logs, finish, run_steps
 
     src, final = Path(src), Path(out_dir)
     goals = getattr(config.ingest, "goals", None) or config.features.goal_source
     _guard(src, final, config.format, goals, config.viz is not None, force)
-    with staged_output(final, _owned(config)) as out:  # the old run or the new one, whole
-        result = _stages(src, out, config, force)
-    rooted = {k: final / getattr(result, k).name for k in _RESULT_PATHS}
-    if result.viz is not None:
-        rooted["viz"] = final / result.viz.name
-    return dataclasses.replace(result, out_dir=final, **rooted)
-
-
-#: the paths of a PipelineResult, below OUT_DIR
-_RESULT_PATHS = ("log", "features", "graph_dir", "predict_dir", "report")
+    # the old run or the new one, whole; log lines name OUT_DIR, not the staging folder
+    with staged_output(final, _owned(config)) as out, final_names_in_logs(out, final):
+        state = RunState(RunLayout(src, config.format, out), config, force)
+        run_steps(state, [s for s in STAGE_NAMES if s != "viz" or config.viz is not None])
+        state.seconds.setdefault("viz", 0.0)
+        _write_manifest(state)
+        finish(state)  # log.mcap of an MCAP input, report.md
+    lay = RunLayout(src, config.format, final)
+    assert state.graph is not None and state.prediction is not None
+    return PipelineResult(
+        final,
+        lay.log,
+        lay.features,
+        lay.graph,
+        lay.predict,
+        lay.report,
+        state.graph,
+        state.prediction,
+        lay.recording if state.recording is not None else None,
+        state.seconds,
+    )
 
 
 def _owned(config: RunConfig) -> tuple[str, ...]:
     """The entries of OUT_DIR a run writes (others in an old OUT_DIR are kept)."""
-    names = ("log.mcap", "features", "graph", "predict", "manifest.json", "report.md")
-    return (*names, "recording.rrd") if config.viz is not None else names
+    if config.viz is not None:
+        return LAYOUT_NAMES
+    return tuple(n for n in LAYOUT_NAMES if n != "recording.rrd")
 
 
-def _stages(src: Path, out: Path, config: RunConfig, force: bool) -> PipelineResult:
-    """Every stage of ``config`` into ``out`` (the run's temporary folder)."""
-    from hsitool.causal import run_discover, run_predict
-    from hsitool.features import compute_features
+def _write_manifest(state: RunState) -> None:
     from hsitool.manifest import write_manifest
-    from hsitool.report import write_report
 
-    seconds: dict[str, float] = {}
-    clock = time.perf_counter()
-
-    def lap(stage: str) -> None:
-        nonlocal clock
-        now = time.perf_counter()
-        seconds[stage] = round(now - clock, 2)
-        clock = now
-        log.info("pipeline: %s done in %.1f s", stage, seconds[stage])
-
-    log_path = out / "log.mcap"
-    ingest_line = _ingest(src, log_path, config.ingest, force)
-    lap("ingest")
-    read_log = src if config.format == "mcap" else log_path  # errors name the user's file
-    features = out / "features"
-    fsum = compute_features(read_log, features, config.features, force=force)
-    lap("features")
-    log.info("features: %s", fsum.coverage_text())
-    graph_dir = out / "graph"
-    if config.window.window is None:
-        graph = run_discover(features, graph_dir, _on_training_rows(config), force=force)
-    else:  # also per sliding window: graph/graphs.parquet, windows.parquet, drift.png
-        from hsitool.causal.window import run_discover_windows
-
-        graph, _ = run_discover_windows(
-            features, graph_dir, _on_training_rows(config), config.window, force=force
-        )
-    lap("discover")
-    predict_dir = out / "predict"
-    prediction = run_predict(
-        features, graph_dir / "graph.json", predict_dir, config.predict, force=force
-    )
-    lap("predict")
-    recording = None
-    if config.viz is not None:  # the log, its features, the graph and the predictions
-        from hsitool.viz import write_recording
-
-        recording = write_recording(
-            read_log,
-            out / "recording.rrd",
-            config.viz,
-            features=features,
-            graph=graph_dir / "graph.json",
-            predictions=predict_dir,
-            force=force,
-        )
-    lap("viz")
-    run = config.to_plain()
+    run = state.config.to_plain()
+    rate = state.features.rate_hz if state.features else None
     write_manifest(
-        out,
+        state.layout.out,
         stage="pipeline",
         params=run,
-        inputs=[src],
-        extra={"run": run, "resolved_rate_hz": fsum.rate_hz},
-    )
-    params: dict[str, Any] = {
-        "src": str(src),
-        "format": config.format,
-        "scenario": config.features.scenario,
-        "resolved_rate_hz": fsum.rate_hz,
-        **run,
-    }
-    report = out / "report.md"
-    if config.format == "mcap":  # every stage done: the input is linked as OUT_DIR/log.mcap
-        _link_input(src, log_path)
-    write_report(report, params, ingest_line, fsum.line(), graph, prediction, recording, seconds)
-    return PipelineResult(
-        out,
-        log_path,
-        features,
-        graph_dir,
-        predict_dir,
-        report,
-        graph,
-        prediction,
-        recording,
-        seconds,
+        inputs=[state.layout.src],
+        extra={"run": run, "resolved_rate_hz": rate},
     )
 
 
@@ -293,44 +203,9 @@ def _guard(
     log_path = out / "log.mcap"
     if fmt != "mcap":
         outputs.append(file_output(log_path, "mcap"))
-    elif not _same_file(src, log_path):  # the link to the input is replaced, not the input
+    elif not same_file(src, log_path):  # the link to the input is replaced, not the input
         guard([file_output(log_path, "mcap")], [goal_file], force=force)
     guard(outputs, [src, goal_file], force=force)
-
-
-def _link_input(src: Path, log_path: Path) -> None:
-    """``OUT_DIR/log.mcap`` for an MCAP input: a hard link (else a copy); the source keeps its
-    bytes and mode."""
-    if _same_file(src, log_path):
-        return
-    from hsitool.atomic import atomic_path
-
-    with atomic_path(log_path) as tmp:
-        tmp.unlink()
-        try:
-            os.link(src, tmp)
-        except OSError:
-            shutil.copyfile(src, tmp)
-
-
-def _ingest(src: Path, log_path: Path, params: McapIngest, force: bool) -> str:
-    if params.format == "mcap":  # read in place; linked as OUT_DIR/log.mcap once every stage
-        return f"{src}: MCAP input, used as is"
-    from hsitool.ingest import convert
-
-    s = convert(src, log_path, params, force=force)
-    dropped = ", ".join(f"{k} {v}" for k, v in sorted(s.dropped.items())) or "none"
-    return (
-        f"{src} ({params.format}): {s.rows_read} rows read, {s.rows_written} written, "
-        f"{s.frames} frames, {s.agents} agents; dropped: {dropped}"
-    )
-
-
-def _same_file(a: Path, b: Path) -> bool:
-    try:
-        return os.path.samefile(a, b)
-    except OSError:
-        return False
 
 
 @params_command(output=OutputOptions, **RUN_GROUPS)

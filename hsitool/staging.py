@@ -25,7 +25,7 @@ from pathlib import Path
 
 from hsitool.atomic import atomic_dir, final_of_temp
 
-__all__ = ["staged_output"]
+__all__ = ["relocate", "staged_output"]
 
 log = logging.getLogger(__name__)
 
@@ -57,7 +57,7 @@ def _carry_over(old: Path, new: Path, owned: Collection[str]) -> list[str]:
     return kept
 
 
-def _relocate(tmp: Path, final: Path) -> None:
+def relocate(tmp: Path, final: Path) -> None:
     """Rewrite the temporary folder's path to the final one in the run's manifests and reports."""
     old, new = str(tmp), str(final)
     for pattern in _TEXT_OUTPUTS:
@@ -89,7 +89,7 @@ def staged_output(final: str | Path, owned: Collection[str]) -> Iterator[Path]:
         if final.is_dir():
             os.chmod(tmp, stat.S_IMODE(final.stat().st_mode))
         yield tmp
-        _relocate(tmp, final)
+        relocate(tmp, final)
         if final.is_dir():
             kept = _carry_over(final, tmp, owned)
             if kept:

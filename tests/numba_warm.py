@@ -14,6 +14,8 @@ from pathlib import Path
 
 import pytest
 
+from hsitool.features.params import FeatureParams
+
 SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
 
 
@@ -34,13 +36,17 @@ def warm() -> None:
     from hsitool.features import compute_features
 
     with tempfile.TemporaryDirectory() as tmp:
-        compute_features(SAMPLES / "human_goal_thor.mcap", Path(tmp) / "hg", rate=5.0)
+        compute_features(
+            SAMPLES / "human_goal_thor.mcap", Path(tmp) / "hg", FeatureParams(rate=5.0)
+        )
         compute_features(
             SAMPLES / "moving_obstacles_atc.mcap",
             Path(tmp) / "mo",
-            scenario="moving-obstacles",
-            goals=SAMPLES / "moving_obstacles_atc_goals.csv",
-            rate=5.0,
+            FeatureParams(
+                scenario="moving-obstacles",
+                goal_source=str(SAMPLES / "moving_obstacles_atc_goals.csv"),
+                rate=5.0,
+            ),
         )
     x = np.random.default_rng(0).normal(size=64)
     for method in ("naive", "avl", "mergesort"):

@@ -115,7 +115,7 @@ def test_batch_cluster(tmp_path: Path) -> None:
     assert [log["status"] for log in summary["logs"]] == ["skipped"] * 3
     assert "second run: skipped, skipped, skipped" in out
     for seed in range(3):
-        assert (tmp_path / "batch" / f"walkers_{seed}" / "discover" / "graph.json").is_file()
+        assert (tmp_path / "batch" / f"walkers_{seed}" / "graph" / "graph.json").is_file()
 
 
 def test_missing_samples_folder_is_one_line(tmp_path: Path) -> None:

@@ -1,5 +1,6 @@
-"""The typed keyword forms of the stage functions name exactly their parameter objects' fields
-(so a new field is a keyword mypy knows, and no keyword is one the object lacks)."""
+"""Parameter objects travel whole: every stage entry takes its frozen parameter object and no
+keyword catch-all (so mypy --strict sees the real calls and no option is silently ignored);
+ingest's typed keyword form names exactly the formats' fields."""
 
 from __future__ import annotations
 
@@ -9,25 +10,51 @@ import typing
 
 import pytest
 
-from hsitool.errors import OptionError
+from hsitool.batch import run as batch_run
+from hsitool.batch.params import BatchParams
+from hsitool.causal import discover, predict, run_discover, run_predict
+from hsitool.causal.params import DiscoverParams, PredictParams, WindowParams
+from hsitool.causal.predict import run_predict_on
+from hsitool.causal.window import WindowRunner, discover_windows, run_discover_windows
 from hsitool.features import compute_features
-from hsitool.features.params import FeatureOptions, FeatureParams
-from hsitool.ingest import convert
+from hsitool.features.params import FeatureParams
 from hsitool.ingest.params import INGEST_PARAMS, IngestOptions
+from hsitool.pipeline import run_pipeline
 from hsitool.viz import write_recording
-from hsitool.viz.params import VizOptions, VizParams
+from hsitool.viz.params import VizParams
+from hsitool.whatif import WhatIfParams, run_whatif, whatif
+
+ENTRIES: list[tuple[typing.Callable[..., object], tuple[type, ...]]] = [
+    (compute_features, (FeatureParams,)),
+    (discover, (DiscoverParams,)),
+    (run_discover, (DiscoverParams,)),
+    (discover_windows, (WindowParams, DiscoverParams)),
+    (run_discover_windows, (DiscoverParams, WindowParams)),
+    (WindowRunner, (DiscoverParams,)),
+    (predict, (PredictParams,)),
+    (run_predict, (PredictParams,)),
+    (run_predict_on, (PredictParams,)),
+    (write_recording, (VizParams,)),
+    (whatif, (WhatIfParams,)),
+    (run_whatif, (WhatIfParams,)),
+    (run_pipeline, (FeatureParams, DiscoverParams, PredictParams)),
+    (batch_run, (BatchParams,)),
+]
 
 
 def _init_fields(cls: type) -> set[str]:
     return {f.name for f in dataclasses.fields(cls) if f.init}
 
 
-@pytest.mark.parametrize(
-    ("options", "params", "aliases"),
-    [(FeatureOptions, FeatureParams, {"goals"}), (VizOptions, VizParams, set())],
-)
-def test_keyword_forms_are_the_fields(options: type, params: type, aliases: set[str]) -> None:
-    assert set(typing.get_type_hints(options)) == _init_fields(params) | aliases
+@pytest.mark.parametrize(("func", "classes"), ENTRIES, ids=lambda x: getattr(x, "__name__", ""))
+def test_stage_entries_take_their_objects_and_no_catch_all(
+    func: typing.Callable[..., object], classes: tuple[type, ...]
+) -> None:
+    params = inspect.signature(func).parameters.values()
+    assert not [p for p in params if p.kind is p.VAR_KEYWORD], "no **options"
+    annotations = " ".join(str(p.annotation) for p in params)
+    for cls in classes:
+        assert cls.__name__ in annotations
 
 
 def test_ingest_keywords_are_every_formats_fields() -> None:
@@ -35,12 +62,8 @@ def test_ingest_keywords_are_every_formats_fields() -> None:
     assert set(typing.get_type_hints(IngestOptions)) == every
 
 
-@pytest.mark.parametrize("func", [convert, compute_features, write_recording])
-def test_no_untyped_options(func: typing.Callable[..., object]) -> None:
-    (kw,) = [p for p in inspect.signature(func).parameters.values() if p.kind is p.VAR_KEYWORD]
-    assert "Unpack" in str(kw.annotation)
-
-
-def test_a_wrong_keyword_is_still_an_option_error() -> None:
-    with pytest.raises(OptionError, match="rates"):
-        compute_features("missing.mcap", "out", rates=5.0)  # type: ignore[call-arg]
+def test_a_field_given_as_keyword_is_refused() -> None:
+    with pytest.raises(TypeError, match="rate"):
+        compute_features("missing.mcap", "out", rate=5.0)  # type: ignore[call-arg]
+    with pytest.raises(TypeError, match="test"):
+        discover("missing", test="parcorr")  # type: ignore[call-arg]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 import os
 import re
 import subprocess
@@ -11,6 +12,9 @@ from pathlib import Path
 
 import pytest
 
+from hsitool.causal.params import DiscoverParams, PredictParams, WindowParams
+from hsitool.features.params import FeatureParams
+from hsitool.ingest.params import ThorIngest
 from hsitool.pipeline import run_pipeline
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -19,10 +23,10 @@ GRAPH_FILES = ("graph.json", "graph.png", "graph.md", "manifest.json")
 PREDICT_FILES = ("metrics.json", "metrics.md", "traces.parquet", "nmae.png", "manifest.json")
 
 
-def _sim_mcap(scenario: str, path: Path) -> Path:
+def _sim_mcap(scenario: str, path: Path, seed: int = 0) -> Path:
     from hsitool.sim import simulate, write_mcap
 
-    return write_mcap(simulate(scenario, seed=0, n_agents=2, duration=40.0, rate=10.0), path)
+    return write_mcap(simulate(scenario, seed=seed, n_agents=2, duration=40.0, rate=10.0), path)
 
 
 def _check_artefacts(out: Path, variables: list[str]) -> dict[str, object]:
@@ -47,26 +51,38 @@ def _check_artefacts(out: Path, variables: list[str]) -> dict[str, object]:
 
 
 @pytest.mark.parametrize(
-    ("scenario", "variables"),
+    ("scenario", "seed", "variables"),
     [
-        ("human-goal", ["theta_g", "d_g", "v"]),
-        pytest.param(
-            "moving-obstacles",
-            ["d_g", "v", "risk"],
-            marks=pytest.mark.xfail(
-                reason="22 Dec: trace_risk.png is not drawn since the input checks of 2f8712b "
-                "(risk in the graph, not in the prediction's traces); not yet investigated",
-                strict=False,
-            ),
-        ),
+        ("human-goal", 0, ["theta_g", "d_g", "v"]),
+        # seed 2: a person is inside the robot's velocity obstacle on 16 % of the samples. With
+        # seed 0 nobody ever is in these 40 s, so risk == exp(v) on every sample and discovery
+        # rightly leaves it out as a function of v (causal/checks.py): no risk to predict or draw
+        ("moving-obstacles", 2, ["d_g", "v", "risk"]),
     ],
 )
-def test_pipeline_on_simulator_mcap(tmp_path: Path, scenario: str, variables: list[str]) -> None:
-    log = _sim_mcap(scenario, tmp_path / "sim.mcap")
+def test_pipeline_on_simulator_mcap(
+    tmp_path: Path, scenario: str, seed: int, variables: list[str], caplog: pytest.LogCaptureFixture
+) -> None:
+    log = _sim_mcap(scenario, tmp_path / "sim.mcap", seed)
     out = tmp_path / "out"
-    result = run_pipeline(
-        log, out, fmt="mcap", scenario=scenario, test="parcorr", max_train=200, seed=1, viz=False
-    )
+    logger = logging.getLogger("hsitool")  # the CLI's set-up may stop it propagating
+    logger.addHandler(caplog.handler)
+    try:
+        with caplog.at_level(logging.INFO, logger="hsitool"):
+            result = run_pipeline(
+                log,
+                out,
+                features=FeatureParams(scenario=scenario),  # type: ignore[arg-type]
+                discover=DiscoverParams(test="parcorr", seed=1),
+                predict=PredictParams(max_train=200, seed=1),
+                viz=False,
+            )
+    finally:
+        logger.removeHandler(caplog.handler)
+    # the log lines name OUT_DIR's paths, never the hidden staging folder beside it
+    lines = [r.getMessage() for r in caplog.records]
+    assert f"-> {out / 'graph' / 'graph.json'}" in "\n".join(lines)
+    assert not [line for line in lines if f"{tmp_path}/.out" in line]
     metrics = _check_artefacts(out, variables)
     report = (out / "report.md").read_text()
     # the rate the run used (the log's 10 Hz under rate=auto), never null
@@ -220,13 +236,11 @@ def test_pipeline_window_writes_window_graphs(tmp_path: Path) -> None:
     run_pipeline(
         log,
         out,
-        fmt="mcap",
-        scenario="moving-obstacles",
-        test="parcorr",
-        max_train=200,
+        features=FeatureParams(scenario="moving-obstacles"),
+        discover=DiscoverParams(test="parcorr"),
+        predict=PredictParams(max_train=200),
         viz=False,
-        window=40.0,
-        step=20.0,
+        window=WindowParams(window=40.0, step=20.0),
     )
     import pyarrow.parquet as pq
 
@@ -244,11 +258,10 @@ def test_raw_log_with_goal_source_auto(tmp_path: Path) -> None:
     run_pipeline(
         SAMPLES / "human_goal_thor.tsv",
         out,
-        fmt="thor",
-        goal_source="auto",
-        rate=5.0,
-        test="parcorr",
-        max_train=100,
+        ingest=ThorIngest(),
+        features=FeatureParams(goal_source="auto", rate=5.0),
+        discover=DiscoverParams(test="parcorr"),
+        predict=PredictParams(max_train=100),
         viz=False,
     )
     manifest = json.loads((out / "features" / "manifest.json").read_text())

@@ -7,6 +7,7 @@ See ``docs/batch.md``.
 """
 
 from hsitool.batch.names import log_names, sanitise_name
+from hsitool.batch.params import BatchParams
 from hsitool.batch.pool import POOLED_DIR, POOLED_GRAPH_DIR, discover_pooled, pool_features
 from hsitool.batch.runner import DEFAULT_STAGES, open_client, run
 from hsitool.batch.stages import FORMATS, STAGE_ORDER, STAGES, Stage, StageContext, StageOutcome
@@ -20,6 +21,7 @@ __all__ = [
     "POOLED_GRAPH_DIR",
     "STAGES",
     "STAGE_ORDER",
+    "BatchParams",
     "BatchSummary",
     "LogResult",
     "LogTask",

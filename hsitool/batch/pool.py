@@ -20,10 +20,12 @@ from pathlib import Path
 from typing import Any
 
 from hsitool.atomic import atomic_dir
+from hsitool.causal.params import DiscoverParams
 from hsitool.errors import BatchError
 from hsitool.features.store import FEATURES_SUBDIR
 from hsitool.integrity import new_run_id
 from hsitool.manifest import file_sha256, read_manifest, write_manifest
+from hsitool.params import to_plain
 
 __all__ = [
     "POOLED_DIR",
@@ -177,17 +179,18 @@ def pinned_map(client: Any) -> Callable[[Callable[[Any], Any], Iterable[Any]], I
 
 def discover_pooled(
     out_dir: str | Path,
-    options: Mapping[str, Any] | None = None,
+    params: DiscoverParams | None = None,
     *,
     map_fn: Callable[[Callable[[Any], Any], Iterable[Any]], Iterable[Any]] | None = None,
 ) -> Path:
     """``run_discover`` over ``out_dir/_pooled`` into ``out_dir/_pooled_discover``.
 
-    Skipped when that folder's manifest already records the same pooled features (hash) and
-    the same ``options``. Without ``map_fn`` it runs with BLAS/OpenMP pinned to one thread (as
-    one cluster task next to others); with ``map_fn`` (e.g. :func:`pinned_map` of a client) the
-    caller's process only loads, merges and writes, and PCMCI's tests run through ``map_fn``,
-    one task per target variable and step, giving the same graph.
+    Skipped when that folder's manifest already records the same pooled features (hash) and the
+    same ``params`` (:class:`~hsitool.causal.params.DiscoverParams`, None: the defaults).
+    Without ``map_fn`` it runs with BLAS/OpenMP pinned to one thread (as one cluster task next
+    to others); with ``map_fn`` (e.g. :func:`pinned_map` of a client) the caller's process only
+    loads, merges and writes, and PCMCI's tests run through ``map_fn``, one task per target
+    variable and step, giving the same graph.
     """
     from hsitool.causal import run_discover
 
@@ -197,20 +200,20 @@ def discover_pooled(
     pooled, dest = out / POOLED_DIR, out / POOLED_GRAPH_DIR
     if not (pooled / FEATURES_SUBDIR).is_dir():
         raise BatchError(f"{out}: no pooled features (run pool_features first)")
-    opts = dict(options or {})
+    p = params or DiscoverParams()
     digest = file_sha256(pooled)
     previous = read_manifest(dest, corrupt="none")
     if (
         previous is not None
         and (previous.get("inputs") or [{}])[0].get("sha256") == digest
-        and _same(previous.get("params", {}), opts)
+        and _same(previous.get("params", {}), to_plain(p))
         and (dest / "graph.json").is_file()
     ):
         log.info("pooled graph up to date: %s", dest)
         return dest
     if map_fn is not None:
-        run_discover(pooled, dest, map_fn=map_fn, **opts)
+        run_discover(pooled, dest, p, map_fn=map_fn)
         return dest
     with pinned_threads():
-        run_discover(pooled, dest, **opts)
+        run_discover(pooled, dest, p)
     return dest

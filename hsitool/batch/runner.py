@@ -20,16 +20,16 @@ from pathlib import Path
 from typing import Any
 
 from hsitool.atomic import clean_stale
+from hsitool.causal.params import DiscoverParams, PredictParams
 from hsitool.errors import BatchError, HsiError
 from hsitool.features.store import FEATURES_SUBDIR
-from hsitool.params import from_plain, updated
 from hsitool.progress import progress
 
 from .names import log_names
 from .params import BatchParams
 from .pool import discover_pooled as discover_pooled_task
 from .pool import pinned_map, pool_features
-from .stages import STAGE_ORDER, Stage, complete_options, normalise_options, resolve_stages
+from .stages import STAGE_ORDER, Stage, batch_config, normalise_options, resolve_stages
 from .summary import BatchSummary, LogResult, write_summary
 from .task import MANIFEST_STAGE, THREAD_ENV, LogTask, process_log
 
@@ -229,10 +229,10 @@ def _pool(client: Client, out: Path, results: Sequence[LogResult]) -> str | None
     return str(pooled)
 
 
-def _discover_pooled(client: Client, out: Path, options: Mapping[str, Any]) -> str | None:
+def _discover_pooled(client: Client, out: Path, params: DiscoverParams) -> str | None:
     # here, not as one task: its independence tests are the tasks (one per target and step)
     try:
-        graph = discover_pooled_task(out, options, map_fn=pinned_map(client))
+        graph = discover_pooled_task(out, params, map_fn=pinned_map(client))
     except Exception as err:
         text = str(err) if isinstance(err, HsiError) else f"{type(err).__name__}: {err}"
         log.warning("pooled discovery failed: %s", text)
@@ -240,11 +240,11 @@ def _discover_pooled(client: Client, out: Path, options: Mapping[str, Any]) -> s
     return str(graph)
 
 
-def _leave_one_out(client: Client, out: Path, options: Mapping[str, Any]) -> str | None:
+def _leave_one_out(client: Client, out: Path, params: PredictParams) -> str | None:
     from .transfer import leave_one_log_out
 
     try:
-        dest: Path = client.submit(leave_one_log_out, out, dict(options), pure=False).result()
+        dest: Path = client.submit(leave_one_log_out, out, params, pure=False).result()
     except Exception as err:
         text = str(err) if isinstance(err, HsiError) else f"{type(err).__name__}: {err}"
         log.warning("leave-one-log-out prediction failed: %s", text)
@@ -283,11 +283,12 @@ def run(
     fmt: str,
     stages: Sequence[str | Stage] = DEFAULT_STAGES,
     stage_options: Mapping[str, Mapping[str, Any]] | None = None,
-    **options: Any,
 ) -> BatchSummary:
     """Process every log in ``inputs`` through ``stages`` on a Dask cluster.
 
-    Outputs go to ``out_dir/<log>/`` (see :mod:`hsitool.batch.stages`), the summary to
+    Each log runs the pipeline's steps (:mod:`hsitool.steps`) of the built-in stages, with
+    the stages' parameter objects built once from ``stage_options``, into the pipeline's
+    layout ``out_dir/<log>/`` (see :mod:`hsitool.batch.stages`); the summary goes to
     ``out_dir/summary.json`` and ``summary.md``; with a features stage and ``pool``, the features
     of all finished logs are pooled in ``out_dir/_pooled`` (:func:`pool_features`), and with
     ``discover_pooled`` a discovery over them (``stage_options["discover"]``) into
@@ -296,23 +297,26 @@ def run(
     ``discover_pooled``) every log is then predicted by models trained on the others
     (:func:`hsitool.batch.transfer.leave_one_log_out`, ``stage_options["predict"]``) into
     ``out_dir/_leave_one_out``.
-    ``stage_options`` maps a stage name to keyword arguments of its library function, e.g.
-    ``{"features": {"scenario": "moving-obstacles"}, "discover": {"test": "parcorr"}}``.
+    ``stage_options`` maps a stage name to the fields of its parameter object (your own
+    stages: their options), e.g. ``{"features": {"scenario": "moving-obstacles"},
+    "discover": {"test": "parcorr"}}`` (the ``-O STAGE.KEY=VALUE`` of the CLI, as JSON values:
+    they are recorded in the manifests and compared on resume).
     A failing log is reported in the summary; it does not stop the others. Outputs that would
     replace an input or a folder hsitool did not write are refused first unless ``force``.
-    ``params`` (or its fields as keyword ``options``: ``workers``, ``scheduler``, ``retries``,
-    ``resume``, ``pool``, ``discover_pooled``, ``leave_one_out``, ``force``) are the
-    :class:`~hsitool.batch.params.BatchParams`.
+    ``params`` (``workers``, ``scheduler``, ``retries``, ``resume``, ``pool``,
+    ``discover_pooled``, ``leave_one_out``, ``force``) are the
+    :class:`~hsitool.batch.params.BatchParams` (None: the defaults).
     """
     start = time.perf_counter()
-    p = updated(params, options) if params is not None else from_plain(BatchParams, options)
+    p = params or BatchParams()
     workers, scheduler, retries, resume = p.workers, p.scheduler, p.retries, p.resume
     pool, discover_pooled, leave_one_out = p.pool, p.discover_pooled, p.leave_one_out
     force = p.force
     options = normalise_options(stage_options)
     also = ("discover",) if discover_pooled else ()
     chosen = resolve_stages(stages, fmt, options, also=also)
-    options = complete_options(chosen, fmt, options, also)
+    config = batch_config(fmt, options, [s.name for s in chosen])  # every log's run
+    own = {s.name: options.get(s.name, {}) for s in chosen if s.func is not None}
     if discover_pooled and not (pool and any(s.name == "features" for s in chosen)):
         raise BatchError("discover_pooled needs the features stage and pooling")
     if leave_one_out and not discover_pooled:
@@ -329,7 +333,7 @@ def run(
         final = out / name
         if final.parent != out:  # names are single safe components; guard anyway
             raise BatchError(f"{path}: output name {name!r} escapes {out}")
-        tasks.append(LogTask(name, str(path), str(final), fmt, chosen, options, resume))
+        tasks.append(LogTask(name, str(path), str(final), fmt, chosen, config, own, resume))
     _guard(out, tasks, paths, pool, discover_pooled, force)
     results: dict[str, LogResult] = {}
     pooled: str | None = None
@@ -345,9 +349,9 @@ def run(
             if pool and any(s.name == "features" for s in chosen):
                 pooled = _pool(client, out, list(results.values()))
             if discover_pooled and pooled:
-                pooled_graph = _discover_pooled(client, out, options.get("discover", {}))
+                pooled_graph = _discover_pooled(client, out, config.discover)
             if leave_one_out and pooled_graph:
-                _leave_one_out(client, out, options.get("predict", {}))
+                _leave_one_out(client, out, config.predict)
     finally:
         logs = [
             results.get(t.name) or LogResult(t.name, t.source, "cancelled", attempts=0)
@@ -363,7 +367,12 @@ def run(
             scheduler=scheduler,
             pooled=pooled,
             pooled_graph=pooled_graph,
-            params={"options": options, "retries": retries, "resume": resume},
+            params={
+                "options": options,
+                "run": config.to_plain(),
+                "retries": retries,
+                "resume": resume,
+            },
         )
         write_summary(out, summary)
     log.info(

@@ -1,37 +1,40 @@
-"""The adapter between batch jobs and the stage APIs: names, callables, output paths.
+"""The batch stages: the pipeline's steps per log, and stages of your own.
 
-Each stage is a :class:`Stage`: a picklable function ``func(ctx, options) -> StageOutcome`` run
-inside a worker, the stages it needs before it, and the function building its parameter object
-(used to check options before any work starts; the stage gets that object whole). Every path a
-stage reads or writes comes from :class:`StageContext`, so the layout of a log's folder is defined
-here and only here::
+A built-in stage (``ingest``, ``features``, ``discover``, ``predict``, ``viz``) is the
+pipeline's step of that name (:data:`hsitool.steps.STEPS`), run with the batch's
+:class:`~hsitool.runfile.RunConfig` (:func:`batch_config`: the stage options built into the
+stages' parameter objects once, before any work), so a log's folder is what ``hsitool pipeline``
+writes for it (one layout, :class:`hsitool.steps.RunLayout`)::
 
-    OUT_DIR/<log>/log.mcap          ingest (absent with --format mcap: the input is the log)
+    OUT_DIR/<log>/log.mcap          ingest (a link to the input with --format mcap)
     OUT_DIR/<log>/features/         features (FEATURES_DIR, readable by load_features)
-    OUT_DIR/<log>/discover/         discover (graph.json, graph.png, graph.md)
+    OUT_DIR/<log>/graph/            discover (graph.json, graph.png, graph.md)
     OUT_DIR/<log>/predict/          predict (metrics.json, traces.parquet, plots)
     OUT_DIR/<log>/recording.rrd     viz
-    OUT_DIR/<log>/manifest.json     the batch manifest (input hash, stages, parameters)
+    OUT_DIR/<log>/report.md         when features, discover and predict ran
+    OUT_DIR/<log>/manifest.json     the batch manifest (input hash, stages, the run)
+
+A stage of your own is ``Stage(name, func, requires)``: ``func(ctx, options) -> StageOutcome``
+runs inside a worker with the log's paths (:class:`StageContext`) and its ``options`` as given
+(your function refuses the ones it does not take).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import importlib
-import inspect
 import json
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from hsitool.errors import BatchError
+from hsitool.errors import BatchError, OptionError
 from hsitool.ingest.params import FORMATS  # every format, mcap (the input is the log) too
+from hsitool.steps import STEPS, RunLayout
 
 if TYPE_CHECKING:
-    from hsitool.causal.params import DiscoverParams, PredictParams
-    from hsitool.features.params import FeatureParams
-    from hsitool.viz.params import VizParams
+    from hsitool.runfile import RunConfig
+    from hsitool.steps import RunState
 
 __all__ = [
     "FORMATS",
@@ -40,12 +43,13 @@ __all__ = [
     "Stage",
     "StageContext",
     "StageOutcome",
-    "complete_options",
+    "batch_config",
     "normalise_options",
     "resolve_stages",
+    "stage_outcome",
 ]
 
-STAGE_ORDER = ("ingest", "features", "discover", "predict", "viz")
+STAGE_ORDER: tuple[str, ...] = tuple(STEPS)
 
 
 @dataclass(frozen=True)
@@ -57,25 +61,29 @@ class StageContext:
     work: Path
 
     @property
+    def layout(self) -> RunLayout:
+        return RunLayout(self.source, self.fmt, self.work)
+
+    @property
     def log(self) -> Path:
         """The common-schema MCAP log: the input itself with ``--format mcap``."""
-        return self.source if self.fmt == "mcap" else self.work / "log.mcap"
+        return self.layout.read_log
 
     @property
     def features_dir(self) -> Path:
-        return self.work / "features"
+        return self.layout.features
 
     @property
     def graph_dir(self) -> Path:
-        return self.work / "discover"
+        return self.layout.graph
 
     @property
     def predict_dir(self) -> Path:
-        return self.work / "predict"
+        return self.layout.predict
 
     @property
     def recording(self) -> Path:
-        return self.work / "recording.rrd"
+        return self.layout.recording
 
 
 @dataclass
@@ -90,53 +98,40 @@ class StageOutcome:
 
 
 StageFunc = Callable[[StageContext, dict[str, Any]], StageOutcome]
-#: Builds a stage's parameter object from ``(fmt, options)`` (an OptionError on a bad value).
-ParamsFunc = Callable[[str, Mapping[str, Any]], Any]
 
 
 @dataclass(frozen=True)
 class Stage:
-    """A batch stage; ``requires`` names stages that must run before it in the same batch
-    (``ingest`` is implied with ``--format mcap``); ``params`` is the function building its
-    parameter object from ``(fmt, options)`` (built-in stages: validated and
-    completed with the defaults before a batch starts); a stage without one checks its option
-    names against the parameters of its ``targets`` (``"module:function"`` names);
-    ``reserved`` are the arguments batch itself sets."""
+    """A batch stage; ``func`` None is the built-in step of that name (the pipeline's);
+    ``requires`` names stages that must run before it in the same batch (``ingest`` is implied
+    with ``--format mcap``)."""
 
     name: str
-    func: StageFunc
+    func: StageFunc | None = None
     requires: tuple[str, ...] = ()
-    targets: tuple[str, ...] = ()
-    reserved: tuple[str, ...] = ()
-    params: ParamsFunc | None = None
+
+
+STAGES: dict[str, Stage] = {
+    "ingest": Stage("ingest"),
+    "features": Stage("features", requires=("ingest",)),
+    "discover": Stage("discover", requires=("features",)),
+    "predict": Stage("predict", requires=("features", "discover")),
+    "viz": Stage("viz", requires=("ingest",)),
+}
 
 
 def _small(obj: Any) -> dict[str, Any]:
-    """Scalar fields of a stage's summary object (dataclass or mapping), JSON-safe."""
-    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        items = {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
-    elif isinstance(obj, Mapping):
-        items = dict(obj)
-    else:
-        return {}
+    """Scalar fields of a stage's summary object (a dataclass), JSON-safe."""
     out: dict[str, Any] = {}
-    for key, value in items.items():
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
         if isinstance(value, bool | int | float | str) or value is None:
-            out[key] = value
+            out[f.name] = value
         elif isinstance(value, Mapping) and all(
             isinstance(v, bool | int | float | str) for v in value.values()
         ):
-            out[key] = {str(k): v for k, v in value.items()}
+            out[f.name] = {str(k): v for k, v in value.items()}
     return out
-
-
-def _api(target: str) -> Any:
-    """The stage library function ``"module:function"`` (imported on first use, in the worker)."""
-    module, _, attr = target.partition(":")
-    try:
-        return getattr(importlib.import_module(module), attr)
-    except (ImportError, AttributeError) as err:
-        raise BatchError(f"{target} is not available in this installation") from err
 
 
 def _listing(ctx: StageContext, path: Path) -> list[str]:
@@ -144,169 +139,67 @@ def _listing(ctx: StageContext, path: Path) -> list[str]:
     return [rel + "/" if path.is_dir() else rel] if path.exists() else []
 
 
-def _ingest(ctx: StageContext, options: dict[str, Any]) -> StageOutcome:
-    from hsitool.ingest import convert, read_metadata
-    from hsitool.ingest.params import ingest_params
-
-    if ctx.fmt == "mcap":
-        meta = read_metadata(ctx.source)  # InputError on a corrupt or foreign file
-        rows = int(meta["rows_written"]) if meta.get("rows_written", "").isdigit() else None
-        return StageOutcome([], rows, {"dataset": meta.get("dataset", "")})
-    summary = convert(ctx.source, ctx.log, ingest_params(ctx.fmt, options))
-    info = _small(summary)
-    info.pop("path", None)
-    dropped = sum(int(n) for n in summary.dropped.values())
-    return StageOutcome(_listing(ctx, ctx.log), int(summary.rows_written), info, dropped)
-
-
-def _features(ctx: StageContext, options: dict[str, Any]) -> StageOutcome:
-    from hsitool.features import compute_features
-
-    summary = compute_features(ctx.log, ctx.features_dir, features_params(ctx.fmt, options))
-    info = _small(summary)
-    rows = info.get("rows_read")  # the log's track rows
-    return StageOutcome(
-        _listing(ctx, ctx.features_dir), rows if isinstance(rows, int) else None, info
-    )
-
-
-def _discover(ctx: StageContext, options: dict[str, Any]) -> StageOutcome:
-    from hsitool.causal import run_discover
-
-    params = discover_params(ctx.fmt, options)
-    if params.train_fraction is None:  # as pipeline: on predict's training rows (default split)
-        from hsitool.causal.params import PredictParams
-
-        params = dataclasses.replace(params, train_fraction=PredictParams().train_fraction)
-    graph = run_discover(ctx.features_dir, ctx.graph_dir, params)
-    links = [f"{x.source}->{x.target}" for x in graph.links]
-    return StageOutcome(_listing(ctx, ctx.graph_dir), None, {"links": ", ".join(links)})
+def stage_outcome(name: str, state: RunState, ctx: StageContext) -> StageOutcome:
+    """The summary facts of the built-in step ``name`` just run on ``state``."""
+    lay = state.layout
+    if name == "ingest":
+        if state.ingest is None:  # an MCAP input: its metadata, checked by the step
+            meta = state.metadata
+            rows = int(meta["rows_written"]) if meta.get("rows_written", "").isdigit() else None
+            return StageOutcome(_listing(ctx, lay.log), rows, {"dataset": meta.get("dataset", "")})
+        info = _small(state.ingest)
+        info.pop("path", None)
+        dropped = sum(int(n) for n in state.ingest.dropped.values())
+        return StageOutcome(_listing(ctx, lay.log), int(state.ingest.rows_written), info, dropped)
+    if name == "features":
+        assert state.features is not None
+        info = _small(state.features)
+        rows = info.get("rows_read")  # the log's track rows
+        return StageOutcome(
+            _listing(ctx, lay.features), rows if isinstance(rows, int) else None, info
+        )
+    if name == "discover":
+        assert state.graph is not None
+        links = ", ".join(f"{x.source}->{x.target}" for x in state.graph.links)
+        return StageOutcome(_listing(ctx, lay.graph), None, {"links": links})
+    if name == "predict":
+        assert state.prediction is not None
+        mean = state.prediction.to_dict()["mean"]  # as in metrics.json: None where not finite
+        info = {f"nmae_{k}": v for k, v in mean.items() if isinstance(v, int | float)}
+        return StageOutcome(_listing(ctx, lay.predict), None, info)
+    return StageOutcome(_listing(ctx, lay.recording))
 
 
-def _predict(ctx: StageContext, options: dict[str, Any]) -> StageOutcome:
-    from hsitool.causal import run_predict
-
-    result = run_predict(
-        ctx.features_dir,
-        ctx.graph_dir / "graph.json",
-        ctx.predict_dir,
-        predict_params(ctx.fmt, options),
-    )
-    mean = result.to_dict()["mean"]  # as in metrics.json: None where not finite
-    info = {f"nmae_{k}": v for k, v in mean.items() if isinstance(v, int | float)}
-    return StageOutcome(_listing(ctx, ctx.predict_dir), None, info)
-
-
-def _viz(ctx: StageContext, options: dict[str, Any]) -> StageOutcome:
-    from hsitool.viz import write_recording
-
-    graph = ctx.graph_dir / "graph.json"
-    write_recording(
-        ctx.log,
-        ctx.recording,
-        viz_params(ctx.fmt, options),
-        features=ctx.features_dir if ctx.features_dir.is_dir() else None,
-        graph=graph if graph.is_file() else None,
-        predictions=ctx.predict_dir if ctx.predict_dir.is_dir() else None,
-    )
-    return StageOutcome(_listing(ctx, ctx.recording))
-
-
-def _ingest_params(fmt: str, options: Mapping[str, Any]) -> Any:
-    from hsitool.ingest.params import ingest_params
-
-    return ingest_params(fmt, options)
-
-
-def features_params(fmt: str, options: Mapping[str, Any]) -> FeatureParams:
-    """The features stage's :class:`~hsitool.features.params.FeatureParams`."""
-    from hsitool.features.params import FeatureParams
+def batch_config(
+    fmt: str, options: Mapping[str, Mapping[str, Any]], stages: Sequence[str]
+) -> RunConfig:
+    """The run of every log: the built-in stages' options as their parameter objects
+    (validated; an unknown name or a bad value is a :class:`BatchError` naming the stage);
+    ``viz`` is None unless it is one of ``stages``."""
+    from hsitool.ingest.params import McapIngest, ingest_params
     from hsitool.params import from_plain
+    from hsitool.runfile import STAGE_PARAMS, RunConfig
 
-    return from_plain(FeatureParams, options)
-
-
-def discover_params(fmt: str, options: Mapping[str, Any]) -> DiscoverParams:
-    """The discover stage's :class:`~hsitool.causal.params.DiscoverParams`."""
-    from hsitool.causal.params import DiscoverParams
-    from hsitool.params import from_plain
-
-    return from_plain(DiscoverParams, options)
-
-
-def predict_params(fmt: str, options: Mapping[str, Any]) -> PredictParams:
-    """The predict stage's :class:`~hsitool.causal.params.PredictParams`."""
-    from hsitool.causal.params import PredictParams
-    from hsitool.params import from_plain
-
-    return from_plain(PredictParams, options)
-
-
-def viz_params(fmt: str, options: Mapping[str, Any]) -> VizParams:
-    """The viz stage's :class:`~hsitool.viz.params.VizParams`."""
-    from hsitool.params import from_plain
-    from hsitool.viz.params import VizParams
-
-    return from_plain(VizParams, options)
-
-
-STAGES: dict[str, Stage] = {
-    "ingest": Stage("ingest", _ingest, params=_ingest_params),
-    "features": Stage("features", _features, ("ingest",), params=features_params),
-    "discover": Stage("discover", _discover, ("features",), params=discover_params),
-    "predict": Stage("predict", _predict, ("features", "discover"), params=predict_params),
-    "viz": Stage("viz", _viz, ("ingest",), params=viz_params),
-}
-
-
-def stage_params(stage: Stage, fmt: str, options: Mapping[str, Any]) -> dict[str, Any]:
-    """A built-in stage's options validated and completed with the defaults (its parameter
-    object as plain values): what the stage runs with and the manifest records."""
-    from hsitool.errors import OptionError
-    from hsitool.params import to_plain
-
-    try:
-        assert stage.params is not None
-        params = stage.params(fmt, options)
-    except OptionError as err:
-        raise BatchError(f"stage '{stage.name}': {err}") from err
-    return to_plain(params)
-
-
-def _targets(stage: Stage) -> list[Callable[..., Any]]:
-    funcs = []
-    for target in stage.targets:
+    def build(stage: str) -> Any:
+        values = options.get(stage, {})
         try:
-            funcs.append(_api(target))
-        except BatchError as err:
-            raise BatchError(f"stage '{stage.name}': {err}") from err
-    return funcs
+            if stage == "ingest":
+                return ingest_params(fmt, values)
+            return from_plain(STAGE_PARAMS[stage], values)
+        except OptionError as err:
+            raise BatchError(f"stage '{stage}': {err}") from err
 
-
-def _check_options(stage: Stage, fmt: str, options: Mapping[str, Any]) -> None:
-    """A built-in stage builds its parameters; another stage's option names must be
-    parameters of its functions (a function that forwards ``**options`` hands them to the
-    next one in ``stage.targets``)."""
-    if stage.params:
-        stage_params(stage, fmt, options)
-        return
-    bad = sorted(set(options) & set(stage.reserved))
-    if bad:
-        raise BatchError(f"stage '{stage.name}': option(s) {bad} are set by batch itself")
-    funcs = _targets(stage)
-    if not funcs or not options:
-        return
-    named: set[str] = set()
-    for func in funcs:
-        params = inspect.signature(func).parameters.values()
-        named |= {p.name for p in params if p.kind not in (p.VAR_KEYWORD, p.VAR_POSITIONAL)}
-        forwards = any(p.kind is p.VAR_KEYWORD for p in params)
-    if forwards:  # the last function still takes anything
-        return
-    unknown = sorted(set(options) - named)
-    if unknown:
-        takes = sorted(named - set(stage.reserved))
-        raise BatchError(f"stage '{stage.name}': unknown option(s) {unknown}; it takes {takes}")
+    # a raw log's converter options are built when ingest runs (a batch of your own stages
+    # on raw files needs none); an MCAP input is the log
+    ingest = build("ingest") if fmt != "mcap" and "ingest" in stages else McapIngest()
+    objects = {name: build(name) for name in ("features", "discover", "predict", "viz")}
+    return RunConfig(
+        ingest=ingest,
+        features=objects["features"],
+        discover=objects["discover"],
+        predict=objects["predict"],
+        viz=objects["viz"] if "viz" in stages else None,
+    )
 
 
 def _json_default(value: Any) -> Any:
@@ -337,11 +230,12 @@ def resolve_stages(
     options: Mapping[str, Mapping[str, Any]],
     also: Sequence[str] = (),
 ) -> tuple[Stage, ...]:
-    """Check stage names, order, requirements and option names; return the stages to run.
+    """Check stage names, order, requirements and options; return the stages to run.
 
     Built-in stages given by name run in the canonical order ingest -> ... -> viz. ``also``
     names built-in stages whose options are used besides the per-log stages (the pooled
-    discovery), checked the same way.
+    discovery). The built-in stages' options are checked by building their parameter objects
+    (:func:`batch_config`).
     """
     if fmt not in FORMATS:
         raise BatchError(f"unknown format '{fmt}'; choose one of {', '.join(FORMATS)}")
@@ -360,8 +254,6 @@ def resolve_stages(
     names = [s.name for s in chosen]
     if len(set(names)) != len(names):
         raise BatchError(f"stage listed twice in {names}")
-    for name in also:
-        _check_options(STAGES[name], fmt, options.get(name, {}))
     unknown = sorted(set(options) - set(names) - set(also))
     if unknown:
         raise BatchError(f"options given for stage(s) {unknown} that are not run")
@@ -374,21 +266,5 @@ def resolve_stages(
             if need not in names[:i]:
                 hint = " (or give MCAP logs with --format mcap)" if need == "ingest" else ""
                 raise BatchError(f"stage '{stage.name}' needs '{need}' before it{hint}")
-        if not (stage is STAGES["ingest"] and fmt == "mcap"):
-            _check_options(stage, fmt, options.get(stage.name, {}))
+    batch_config(fmt, options, names)
     return tuple(chosen)
-
-
-def complete_options(
-    stages: Sequence[Stage],
-    fmt: str,
-    options: Mapping[str, Mapping[str, Any]],
-    also: Sequence[str] = (),
-) -> dict[str, Any]:
-    """``options`` with every built-in stage's (and each of ``also``'s) completed by
-    :func:`stage_params`, so a log's manifest records every parameter it ran with."""
-    done = dict(options)
-    for stage in [*stages, *(STAGES[name] for name in also)]:
-        if stage.params:
-            done[stage.name] = stage_params(stage, fmt, options.get(stage.name, {}))
-    return done

@@ -15,7 +15,7 @@ import logging
 import os
 import socket
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -23,8 +23,10 @@ from typing import Any
 from hsitool.atomic import atomic_dir
 from hsitool.errors import HsiError
 from hsitool.manifest import file_sha256, read_manifest, write_manifest
+from hsitool.params import to_plain
+from hsitool.runfile import RunConfig
 
-from .stages import Stage, StageContext
+from .stages import Stage, StageContext, stage_outcome
 
 __all__ = [
     "MANIFEST_STAGE",
@@ -53,24 +55,40 @@ THREAD_ENV = {
 
 @dataclass(frozen=True)
 class LogTask:
-    """Everything a worker needs to process one log (paths are absolute)."""
+    """Everything a worker needs to process one log (paths are absolute): the stages, the
+    run's parameter objects (``config``, what the built-in stages get whole) and the options
+    of your own stages (as given)."""
 
     name: str
     source: str
     final_dir: str
     fmt: str
     stages: tuple[Stage, ...]
+    config: RunConfig
     options: dict[str, Any]
     resume: bool = True
 
     @property
     def params(self) -> dict[str, Any]:
-        """The parameters a finished log is compared on (besides the input hash)."""
+        """The parameters a finished log is compared on (besides the input hash): the
+        objects of the built-in stages run (as plain values), your stages' options."""
         return {
             "fmt": self.fmt,
             "stages": [s.name for s in self.stages],
-            "options": {s.name: self.options.get(s.name, {}) for s in self.stages},
+            "run": {s.name: stage_run(self.config, s.name) for s in self.stages if not s.func},
+            "options": {s.name: self.options.get(s.name, {}) for s in self.stages if s.func},
         }
+
+
+def stage_run(config: RunConfig, name: str) -> dict[str, Any]:
+    """The parameters built-in stage ``name`` runs with, as plain values."""
+    from hsitool.steps import on_training_rows
+
+    if name == "ingest":
+        return {"format": config.format, **to_plain(config.ingest)}
+    if name == "discover":  # on predict's training rows, as the step runs it
+        return to_plain(on_training_rows(config))
+    return to_plain(getattr(config, name))
 
 
 @contextlib.contextmanager
@@ -91,13 +109,16 @@ def pinned_threads() -> Iterator[None]:
         yield
 
 
-def file_hashes(folder: Path) -> dict[str, str]:
-    """``relative path -> sha256`` of every file below ``folder`` but its own manifest.json."""
-    return {
-        p.relative_to(folder).as_posix(): file_sha256(p)
-        for p in sorted(folder.rglob("*"))
-        if p.is_file() and p != folder / "manifest.json"
-    }
+def file_hashes(folder: Path, known: Mapping[str, str] | None = None) -> dict[str, str]:
+    """``relative path -> sha256`` of every file below ``folder`` but its own manifest.json
+    (``known``: digests already computed, e.g. of the input a log.mcap links to)."""
+    known = known or {}
+    hashes = {}
+    for p in sorted(folder.rglob("*")):
+        if p.is_file() and p != folder / "manifest.json":
+            rel = p.relative_to(folder).as_posix()
+            hashes[rel] = known.get(rel) or file_sha256(p)
+    return hashes
 
 
 def damage(final: Path, manifest: dict[str, Any]) -> str | None:
@@ -138,6 +159,19 @@ def is_done(final: Path, digest: str, params: dict[str, Any]) -> dict[str, Any] 
     return found if found is not None and damage(final, found) is None else None
 
 
+def former_layout(final: Path) -> bool:
+    """A log folder of a batch before the one layout (``discover/``, stage options as dicts):
+    read to say why it is redone, never skipped."""
+    manifest = read_manifest(final, corrupt="none") if final.is_dir() else None
+    params = manifest.get("params") if manifest else None
+    return (
+        manifest is not None
+        and manifest.get("stage") == MANIFEST_STAGE
+        and isinstance(params, dict)
+        and "run" not in params
+    )
+
+
 def finished(final: Path, digest: str, params: dict[str, Any]) -> dict[str, Any] | None:
     """The manifest of a log finished with this input hash and these parameters (its files
     not yet verified), else None."""
@@ -167,6 +201,8 @@ def _error_text(err: BaseException) -> str:
 def process_log(task: LogTask) -> dict[str, Any]:
     """Run ``task``'s stages on its log; return its summary (status ok, skipped or failed)."""
     from hsitool.progress import set_quiet
+    from hsitool.staging import relocate
+    from hsitool.steps import RunState, final_names_in_logs, finish, run_steps
 
     set_quiet(True)  # workers share the user's terminal: the client draws the only bar
     start = time.perf_counter()
@@ -189,6 +225,10 @@ def process_log(task: LogTask) -> dict[str, Any]:
     try:
         digest = file_sha256(task.source)
         done = finished(final, digest, params) if task.resume else None
+        if task.resume and former_layout(final):
+            old = "written by an hsitool before the pipeline's layout (discover/ is now graph/)"
+            log.warning("%s: redoing the log: %s", task.name, old)
+            result["redone"] = old
         if done is not None and (why := damage(final, done)) is not None:
             log.warning("%s: redoing the log: %s", task.name, why)
             result["redone"] = why
@@ -206,13 +246,18 @@ def process_log(task: LogTask) -> dict[str, Any]:
         dropped = 0
         artefacts: list[str] = []
         info: dict[str, Any] = {}
-        with pinned_threads(), atomic_dir(final) as work:
+        with pinned_threads(), atomic_dir(final) as work, final_names_in_logs(work, final):
             work.chmod(0o777 & ~_umask())  # mkdtemp makes it private; the result is not
             ctx = StageContext(Path(task.source), task.fmt, work)
+            state = RunState(ctx.layout, task.config)  # the pipeline's steps, on this log
             for stage in task.stages:
                 current = stage.name
                 t0 = time.perf_counter()
-                outcome = stage.func(ctx, dict(task.options.get(stage.name, {})))
+                if stage.func is None:
+                    run_steps(state, [stage.name], label=task.name)
+                    outcome = stage_outcome(stage.name, state, ctx)
+                else:
+                    outcome = stage.func(ctx, dict(task.options.get(stage.name, {})))
                 artefacts.extend(outcome.artefacts)
                 dropped += outcome.dropped
                 if rows is None and outcome.rows is not None:
@@ -224,19 +269,24 @@ def process_log(task: LogTask) -> dict[str, Any]:
                 }
                 info[stage.name] = {**facts, "seconds": round(time.perf_counter() - t0, 3)}
                 log.debug("%s: stage %s done", task.name, stage.name)
+            current = "report"
+            artefacts.extend(finish(state))  # log.mcap of an MCAP input, report.md
+            relocate(work, final)  # the reports name the log's folder, not this temporary
             current = "manifest"
+            known = {"log.mcap": digest} if task.fmt == "mcap" else {}  # the input's link
             write_manifest(
                 work,
                 stage=MANIFEST_STAGE,
                 params=params,
                 extra={
                     "inputs": [{"path": task.source, "sha256": digest}],
+                    "run": task.config.to_plain(),  # a run file: pipeline --config
                     "log": task.name,
                     "rows": rows,
                     "dropped": dropped,
                     "artefacts": artefacts,
                     "stage_info": info,
-                    "files": file_hashes(work),  # what resume verifies before skipping
+                    "files": file_hashes(work, known),  # what resume verifies before skipping
                 },
             )
         result.update(status="ok", rows=rows, dropped=dropped, artefacts=artefacts, stages=info)

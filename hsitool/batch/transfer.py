@@ -14,9 +14,12 @@ import json
 import logging
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from hsitool.errors import BatchError, HsiError
+
+if TYPE_CHECKING:
+    from hsitool.causal.params import PredictParams
 
 __all__ = ["LOO_DIR", "leave_one_log_out"]
 
@@ -45,13 +48,13 @@ def _training_table(out: Path, logs: Sequence[str], variables: Sequence[str]) ->
 
 def leave_one_log_out(
     out_dir: str | Path,
-    options: Mapping[str, Any] | None = None,
+    params: PredictParams | None = None,
     *,
     logs: Sequence[str] | None = None,
 ) -> Path:
     """Run the leave-one-log-out evaluation (see the module docstring); returns its folder.
 
-    ``options``: keyword arguments of :func:`hsitool.causal.predict` (e.g. ``horizon``).
+    ``params``: the :class:`~hsitool.causal.params.PredictParams` of every prediction.
     """
     from hsitool.atomic import atomic_write_text
     from hsitool.causal import CausalGraph
@@ -78,9 +81,9 @@ def leave_one_log_out(
                 out / name / "features",
                 graph,
                 dest / name,
+                params,
                 inputs=[graph_json, *(out / n / "features" for n in others)],
                 train=train,
-                **dict(options or {}),
             )
         except HsiError as err:
             log.warning("leave-one-out %s: %s", name, err)

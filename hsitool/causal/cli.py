@@ -42,9 +42,13 @@ def discover_cmd(
 
     params, window = DiscoverParams(**given["discover"]), WindowParams(**given["window"])
     if window.window is None:
-        graph = run_discover(features_dir, out, params, **given["output"])
+        graph = run_discover(
+            features_dir, out, params, force=OutputOptions(**given["output"]).force
+        )
     else:
-        graph, windows = run_discover_windows(features_dir, out, params, window, **given["output"])
+        graph, windows = run_discover_windows(
+            features_dir, out, params, window, force=OutputOptions(**given["output"]).force
+        )
     links = ", ".join(f"{x.source}->{x.target}" for x in graph.links) or "none"
     typer.echo(f"{out / 'graph.json'}: links {links}; auto {', '.join(graph.autodependency)}")
     if window.window is not None:
@@ -96,7 +100,9 @@ def predict_cmd(
     from hsitool.causal.predict import run_predict
 
     params = PredictParams(**given["predict"])
-    result = run_predict(features_dir, graph, out, params, train=train, **given["output"])
+    result = run_predict(
+        features_dir, graph, out, params, train=train, force=OutputOptions(**given["output"]).force
+    )
     m = result.mean
     typer.echo(
         f"{out / 'metrics.json'}: mean NMAE causal {m['causal']:.4f}, "

@@ -33,7 +33,7 @@ from hsitool.causal.params import DiscoverParams
 from hsitool.causal.sampling import SampledTable, sample_features
 from hsitool.causal.stability import DEFAULT_FRACTION, half_subsample, selection_frequency
 from hsitool.errors import CausalError, OptionError
-from hsitool.params import from_plain, to_plain, updated
+from hsitool.params import to_plain
 from hsitool.threads import pinned
 
 __all__ = ["discover", "parse_link", "run_discover"]
@@ -91,29 +91,27 @@ def discover(
     *,
     scenario: str | None = None,
     map_fn: MapFn | None = None,
-    **options: Any,
 ) -> CausalGraph:
     """Discover the lagged causal graph of a features table (or features folder).
 
-    ``params`` (or, as a shortcut, its fields as keyword ``options``) are the
-    :class:`~hsitool.causal.params.DiscoverParams`. ``variables`` default to the scenario's
-    (features manifest, else guessed from the columns). ``forbid`` / ``require`` take
-    ``"SRC->DST"`` links (all lags in range); a required link is always reported, with its
-    measured strength and p-value. ``bootstrap = N`` reruns PCMCI on N seeded two-level
-    block-bootstrap resamples (see :func:`block_bootstrap`) and gives each link the share of
-    resamples in which it is significant. ``max_samples`` caps the time steps analysed (evenly
-    spread blocks; GPDC costs ~T^3). The result is a pure function of the data and the
-    parameters.
+    ``params`` are the :class:`~hsitool.causal.params.DiscoverParams` (None: the defaults).
+    ``variables`` default to the scenario's (features manifest, else guessed from the columns).
+    ``forbid`` / ``require`` take ``"SRC->DST"`` links (all lags in range); a required link is
+    always reported, with its measured strength and p-value. ``bootstrap = N`` reruns PCMCI on N
+    seeded two-level block-bootstrap resamples (see :func:`block_bootstrap`) and gives each link
+    the share of resamples in which it is significant. ``max_samples`` caps the time steps
+    analysed (evenly spread blocks; GPDC costs ~T^3). The result is a pure function of the data
+    and the parameters.
 
     ``map_fn`` (``map``-like, e.g. :func:`hsitool.causal.parallel.client_map` of a Dask client)
     runs each PCMCI step as one task per target variable (:mod:`hsitool.causal.parallel`);
     the graph is the same as without it.
 
     Unusable agents are left out and counted by reason in ``params["data"]``
-    (``skipped_by_reason``); ``strict`` makes the first one an error (``skip_bad_agents`` is
-    the former spelling, ``False`` = strict). See :func:`~hsitool.causal.data.build_series`.
+    (``skipped_by_reason``); ``strict`` makes the first one an error. See
+    :func:`~hsitool.causal.data.build_series`.
     """
-    p = discover_params(params, options)
+    p = params or DiscoverParams()
     tau_min, tau_max = p.tau_min, p.tau_max
     min_length = max(p.min_length, 2 * tau_max + 2)
     if scenario is None and not isinstance(data, pa.Table):
@@ -196,15 +194,6 @@ def discover(
         params_doc["data"]["checks"] = checks
     params_doc["selection"] = _selection_doc(p, names, found, val, pval, frequency, keep)
     return _to_graph(names, keep, val, pval, frequency, require_set, params_doc)
-
-
-def discover_params(params: DiscoverParams | None, options: dict[str, Any]) -> DiscoverParams:
-    """``params`` with ``options`` replaced, or the :class:`DiscoverParams` of ``options``."""
-    if "skip_bad_agents" in options:  # the former spelling of strict=False
-        options["strict"] = not options.pop("skip_bad_agents")
-    if params is None:
-        return from_plain(DiscoverParams, options)
-    return updated(params, options)
 
 
 def _sample(
@@ -403,11 +392,10 @@ def run_discover(
     *,
     map_fn: MapFn | None = None,
     force: bool = False,
-    **options: Any,
 ) -> CausalGraph:
     """:func:`discover` on a features folder; writes graph.json, graph.png, graph.md, manifest.
 
-    ``params`` (or its fields as keyword ``options``) are the :class:`DiscoverParams`.
+    ``params`` are the :class:`DiscoverParams` (None: the defaults).
 
     ``map_fn`` is passed to :func:`discover` (where the tests run; not recorded in the graph).
     The folder is written whole or not at all (:func:`hsitool.atomic.atomic_dir`); an existing
@@ -422,7 +410,7 @@ def run_discover(
 
     features_dir = Path(features_dir)
     guard([folder_output(out_dir, "discover")], [features_dir], force=force)
-    graph = discover(features_dir, discover_params(params, options), map_fn=map_fn)
+    graph = discover(features_dir, params, map_fn=map_fn)
     with atomic_dir(out_dir) as tmp:
         graph.write(tmp / "graph.json")
         draw_graph(graph, tmp / "graph.png")

@@ -82,15 +82,12 @@ class PcmciJob:
         }
 
 
-def client_map(client: Any, **map_kwargs: Any) -> MapFn:
-    """A ``map_fn`` running each item as a task of a ``distributed.Client`` (then gathered).
-
-    ``map_kwargs`` go to ``client.map`` (default ``pure=False``).
-    """
-    options = {"pure": False, **map_kwargs}
+def client_map(client: Any, *, pure: bool = False) -> MapFn:
+    """A ``map_fn`` running each item as a task of a ``distributed.Client`` (then gathered);
+    ``pure`` is ``client.map``'s (False: every call is a new task)."""
 
     def map_fn(fn: Callable[[Any], Any], items: Iterable[Any]) -> list[Any]:
-        futures = client.map(fn, list(items), **options)
+        futures = client.map(fn, list(items), pure=pure)
         return list(client.gather(futures))
 
     return map_fn

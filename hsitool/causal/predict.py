@@ -55,7 +55,7 @@ from hsitool.causal.split import (
 from hsitool.causal.stepmodel import ANGLE_VARIABLES, StepModel, fit_step_model, windows
 from hsitool.causal.uncertainty import METHODS, interval
 from hsitool.errors import CausalError
-from hsitool.params import from_plain, to_plain, updated
+from hsitool.params import to_plain
 from hsitool.threads import pinned
 
 __all__ = ["PredictionResult", "VariableResult", "predict", "run_predict", "run_predict_on"]
@@ -128,19 +128,17 @@ def predict(
     params: PredictParams | None = None,
     *,
     train: pa.Table | str | Path | None = None,
-    **options: Any,
 ) -> PredictionResult:
     """Fit causal and non-causal GPRs on the training rows and score them, with persistence
     and constant velocity, on the test origins (see the module docstring).
 
-    ``params`` (or its fields as keyword ``options``) are the
-    :class:`~hsitool.causal.params.PredictParams`. ``train``: a second features folder / table
-    to train on (transfer); ``data`` is then tested whole. ``only_kept`` and ``agents`` default
-    to the values the graph was discovered with (agents only without ``train``). Unusable
-    agents are left out and counted by reason (``skipped_by_reason`` in the metrics);
-    ``strict`` makes the first one an error.
+    ``params`` are the :class:`~hsitool.causal.params.PredictParams` (None: the defaults).
+    ``train``: a second features folder / table to train on (transfer); ``data`` is then
+    tested whole. ``only_kept`` and ``agents`` default to the values the graph was discovered
+    with (agents only without ``train``). Unusable agents are left out and counted by reason
+    (``skipped_by_reason`` in the metrics); ``strict`` makes the first one an error.
     """
-    prm = predict_params(params, options)
+    prm = params or PredictParams()
     train_fraction, horizon, gp, seed = prm.train_fraction, prm.horizon, prm.gp, prm.seed
     max_train, max_test, bootstrap = prm.train_cap, prm.test_cap, prm.ci_resamples
     only_kept, agents, strict = prm.only_kept, prm.agents, prm.strict
@@ -418,15 +416,6 @@ def _result(
     )
 
 
-def predict_params(params: PredictParams | None, options: dict[str, Any]) -> PredictParams:
-    """``params`` with ``options`` replaced, or the :class:`PredictParams` of ``options``."""
-    if "bootstrap" in options:  # the former name of ci_resamples
-        options["ci_resamples"] = options.pop("bootstrap")
-    if params is None:
-        return from_plain(PredictParams, options)
-    return updated(params, options)
-
-
 def run_predict(
     features_dir: str | Path,
     graph_json: str | Path,
@@ -435,16 +424,14 @@ def run_predict(
     *,
     train: str | Path | None = None,
     force: bool = False,
-    **options: Any,
 ) -> PredictionResult:
     """:func:`predict` on a features folder; writes metrics.json, metrics.md, traces.parquet,
     nmae.png, horizon.png, trace_<var>.png and manifest.json into ``out_dir`` (whole or not at
     all; an existing folder that is not a predict output is refused unless ``force``)."""
     inputs = [Path(graph_json), *([Path(train)] if train is not None else [])]
     graph = CausalGraph.read(graph_json)
-    prm = predict_params(params, options)
     return run_predict_on(
-        features_dir, graph, out_dir, prm, inputs=inputs, train=train, force=force
+        features_dir, graph, out_dir, params, inputs=inputs, train=train, force=force
     )
 
 
@@ -457,7 +444,6 @@ def run_predict_on(
     inputs: Sequence[Path],
     train: pa.Table | str | Path | None = None,
     force: bool = False,
-    **options: Any,
 ) -> PredictionResult:
     """:func:`run_predict` with a graph object; ``features_dir`` and ``inputs`` are hashed
     into the manifest. ``out_dir`` may be or hold none of them (:func:`hsitool.outputs.guard`)."""
@@ -465,6 +451,6 @@ def run_predict_on(
     from hsitool.outputs import folder_output, guard
 
     guard([folder_output(out_dir, "predict")], [features_dir, *inputs], force=force)
-    result = predict(Path(features_dir), graph, predict_params(params, options), train=train)
+    result = predict(Path(features_dir), graph, params, train=train)
     write_prediction(result, out_dir, inputs=[Path(features_dir), *inputs])
     return result

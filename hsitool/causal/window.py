@@ -26,13 +26,14 @@ link strength over time with the events marked.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pyarrow as pa
@@ -52,6 +53,9 @@ from hsitool.causal.window_outputs import (
     write_window_outputs,
 )
 from hsitool.errors import CausalError, OptionError
+
+if TYPE_CHECKING:
+    from hsitool.causal.parallel import MapFn
 
 __all__ = [
     "DEGENERATE_RHO",
@@ -169,20 +173,27 @@ def join_segments(rows: pa.Table) -> pa.Table:
 class WindowRunner:
     """Discovery on successive windows (in order), with the change events between them.
 
-    ``options`` are :func:`hsitool.causal.discover.discover`'s keywords (test, alpha, ...);
-    agents unusable within a window are always left out (``skip_bad_agents``).
+    ``params`` are the :class:`~hsitool.causal.params.DiscoverParams` of every window (their
+    ``variables`` are replaced by the window's usable ones); agents unusable within a window
+    are always left out (``strict`` off), and each window is one PCMCI run (``resamples`` and
+    ``bootstrap`` 0: the whole-log graph has them), its links significant with
+    ``|strength| >= min_strength``.
     """
 
-    def __init__(self, variables: Sequence[str], *, min_samples: int = 100, **options: Any) -> None:
+    def __init__(
+        self,
+        variables: Sequence[str],
+        params: DiscoverParams | None = None,
+        *,
+        min_samples: int = 100,
+        scenario: str | None = None,
+    ) -> None:
         self.variables = list(variables)
         self.min_samples = int(min_samples)
-        self.options = {k: v for k, v in options.items() if k not in ("variables", "agents")}
-        self.options.pop("skip_bad_agents", None)
-        self.options["strict"] = False
-        # one PCMCI run per window (stability resamples multiply its cost; the whole-log graph
-        # has them): the window's links are significant with |strength| >= min_strength
-        self.options["resamples"] = self.options["bootstrap"] = 0
-        self.agents = options.get("agents")
+        self.scenario = scenario
+        self.params = dataclasses.replace(
+            params or DiscoverParams(), strict=False, resamples=0, bootstrap=0
+        )
         self.previous: dict[LinkKey, tuple[float, float]] | None = None
         self.results: list[WindowResult] = []
 
@@ -207,7 +218,8 @@ class WindowRunner:
             names = [v for v in self.variables if v not in result.left_out]
             try:
                 with _quiet_agents():
-                    graph = discover(rows, variables=names, agents=self.agents, **self.options)
+                    params = dataclasses.replace(self.params, variables=tuple(names))
+                    graph = discover(rows, params, scenario=self.scenario)
             except CausalError as err:
                 result.reason = str(err)
             else:
@@ -232,18 +244,20 @@ class WindowRunner:
 
 def discover_windows(
     data: pa.Table | str | Path,
+    windows: WindowParams,
+    params: DiscoverParams | None = None,
     *,
-    window: float,
-    step: float,
-    variables: Sequence[str] | None = None,
     scenario: str | None = None,
-    only_kept: bool = True,
-    min_samples: int = 100,
-    **options: Any,
 ) -> list[WindowResult]:
-    """Discovery on every complete window of a features table or folder (see the module doc)."""
+    """Discovery on every complete window of a features table or folder (see the module doc):
+    ``windows`` (its ``window`` is required) and the discover ``params`` of every window
+    (``variables`` and ``only_kept`` choose the rows, as for the whole-log graph)."""
     from hsitool.progress import progress
 
+    if windows.window is None:
+        raise OptionError("window", "is required for sliding-window discovery")
+    p = params or DiscoverParams()
+    window, step, variables, only_kept = windows.window, windows.step, p.variables, p.only_kept
     _check(window, step)
     if isinstance(data, pa.Table):
         table = data
@@ -254,7 +268,7 @@ def discover_windows(
         scenario = scenario or scenario_of(data)
         names = list(variables) if variables else default_variables(scenario)
         table = load_table(data, names, only_kept=only_kept)
-    runner = WindowRunner(names, min_samples=min_samples, scenario=scenario, **options)
+    runner = WindowRunner(names, p, min_samples=windows.min_samples, scenario=scenario)
     if table.num_rows == 0:
         return []
     t_min = float(pc.min(table.column("t")).as_py())
@@ -267,7 +281,7 @@ def discover_windows(
     # rows in time order, so each window is one contiguous slice
     table = table.sort_by([("t", "ascending"), ("agent_id", "ascending")])
     times = table.column("t").to_numpy()
-    with progress(f"windows ({options.get('test', 'gpdc-fast')})", total=len(starts)) as bar:
+    with progress(f"windows ({p.test})", total=len(starts)) as bar:
         for s in starts:
             a, b = np.searchsorted(times, [s, s + window], side="left")
             part = table.slice(int(a), int(b - a)).sort_by(
@@ -281,40 +295,34 @@ def discover_windows(
 def run_discover_windows(
     features_dir: str | Path,
     out_dir: str | Path,
-    params: DiscoverParams | None = None,
-    windows: WindowParams | None = None,
-    **options: Any,
+    params: DiscoverParams | None,
+    windows: WindowParams,
+    *,
+    map_fn: MapFn | None = None,
+    force: bool = False,
 ) -> tuple[CausalGraph, list[WindowResult]]:
     """:func:`hsitool.causal.discover.run_discover` (graph of the whole log) plus the windows:
     graphs.parquet, windows.parquet and drift.png beside graph.json; the manifest records the
-    window parameters and the summary. ``params`` / ``windows`` (or their fields as keyword
-    ``options``: ``window``, ``step``, ``min_samples`` and the discover ones) are the
-    :class:`~hsitool.causal.params.DiscoverParams` and
-    :class:`~hsitool.causal.params.WindowParams`."""
+    window parameters and the summary. ``params`` / ``windows`` are the
+    :class:`~hsitool.causal.params.DiscoverParams` (None: the defaults) and
+    :class:`~hsitool.causal.params.WindowParams` (its ``window`` is required)."""
     from hsitool.atomic import atomic_dir
-    from hsitool.causal.discover import discover_params, run_discover
+    from hsitool.causal.discover import run_discover
     from hsitool.integrity import output_hashes
     from hsitool.manifest import read_manifest, write_manifest
     from hsitool.outputs import folder_output, guard
-    from hsitool.params import from_plain, to_plain
 
-    if windows is None:
-        names = ("window", "step", "min_samples")
-        windows = from_plain(WindowParams, {k: options.pop(k) for k in names if k in options})
     if windows.window is None:
         raise OptionError("window", "is required for sliding-window discovery")
     window, step, min_samples = windows.window, windows.step, windows.min_samples
     _check(window, step)
-    map_fn, force = options.pop("map_fn", None), bool(options.pop("force", False))
-    p = discover_params(params, options)
+    p = params or DiscoverParams()
     guard([folder_output(out_dir, "discover")], [features_dir], force=force)
     # the whole-log graph and the windows are built in one temporary folder and replace an
     # old output in one exchange: a run killed at any point leaves the old folder or the new
     with atomic_dir(out_dir) as tmp:
         graph = run_discover(features_dir, tmp, p, map_fn=map_fn, force=True)
-        results = discover_windows(
-            features_dir, window=window, step=step, min_samples=min_samples, **to_plain(p)
-        )
+        results = discover_windows(features_dir, windows, p)
         outputs = write_window_outputs(results, tmp)
         manifest = read_manifest(tmp) or {}
         info = summary(results)

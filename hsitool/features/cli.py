@@ -26,7 +26,9 @@ def features(
     """
     from hsitool.features.compute import compute_features
 
-    summary = compute_features(log, out, FeatureParams(**given["features"]), **given["output"])
+    summary = compute_features(
+        log, out, FeatureParams(**given["features"]), force=OutputOptions(**given["output"]).force
+    )
     typer.echo(summary.line())
 
 

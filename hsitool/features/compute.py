@@ -17,7 +17,6 @@ from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Unpack
 
 import numpy as np
 import pyarrow.compute as pc
@@ -27,7 +26,7 @@ from hsitool.errors import FeaturesError, not_a_file
 from hsitool.features.goals import GoalSet, read_goal_csv
 from hsitool.features.mining import GoalMiner
 from hsitool.features.obstacles import annotate_obstacles
-from hsitool.features.params import FeatureOptions, FeatureParams, rate_from_step
+from hsitool.features.params import FeatureParams, rate_from_step
 from hsitool.features.resample import Resampler
 from hsitool.features.samples import Samples
 from hsitool.features.segment import SegmentWriter
@@ -191,12 +190,10 @@ def compute_features(
     params: FeatureParams | None = None,
     *,
     force: bool = False,
-    **options: Unpack[FeatureOptions],
 ) -> FeaturesSummary:
     """Compute the interaction variables of every agent of ``log_path`` into ``out_dir``.
 
-    ``params`` (or, as a shortcut, its fields as keyword ``options``; ``goals`` is taken for
-    ``goal_source``) are the :class:`FeatureParams`.
+    ``params`` are the :class:`FeatureParams` (None: the defaults).
     See ``docs/features.md`` for the columns and the method. ``out_dir`` is replaced whole; an
     existing folder that is not a features output is refused unless ``force``.
     """
@@ -206,15 +203,12 @@ def compute_features(
     from hsitool.integrity import PARQUET_CHECKSUMS, mcap_fingerprint, new_run_id
     from hsitool.manifest import file_sha256, write_manifest
     from hsitool.outputs import folder_output, guard
-    from hsitool.params import from_plain, updated
     from hsitool.progress import progress
     from hsitool.threads import prefetch
 
     started = time.perf_counter()
     log_path, out_dir = Path(log_path), Path(out_dir)
-    if "goals" in options:
-        options["goal_source"] = str(options.pop("goals"))  # the shortcut's name
-    p = updated(params, options) if params is not None else from_plain(FeatureParams, options)
+    p = params or FeatureParams()
     if not log_path.is_file():
         raise not_a_file(log_path)
     goal_file = None if p.goal_source in ("log", "auto") else p.goal_source

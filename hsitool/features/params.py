@@ -5,10 +5,9 @@ from __future__ import annotations
 import dataclasses
 import math
 import typing
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal, TypedDict
+from typing import Any, Literal
 
 from hsitool.errors import OptionError
 from hsitool.params import at_least, choice, freeze, opt, positive, to_plain
@@ -21,7 +20,6 @@ __all__ = [
     "SCENARIO_VARIABLES",
     "SPEED_SOURCES",
     "THETA_WRAPS",
-    "FeatureOptions",
     "FeatureParams",
     "SubsampleStep",
     "parse_subsample",
@@ -132,35 +130,6 @@ def _rate(value: float | str | None) -> float | str:
     if not 0 < rate <= 1e9:  # NaN fails both
         raise OptionError("rate", f"{value!r}: a positive number of Hz, at most 1e9 (1 ns steps)")
     return rate
-
-
-class FeatureOptions(TypedDict, total=False):
-    """:class:`FeatureParams`' fields as typed keyword arguments of
-    :func:`hsitool.features.compute_features` (``goals`` is taken for ``goal_source``); mypy
-    checks the names and kinds, the object validates the values."""
-
-    scenario: Scenario
-    goal_source: str
-    goals: str | Path
-    goal_mode: GoalMode
-    theta_wrap: ThetaWrap
-    risk: Risk
-    eta0: float
-    safety_radius: float
-    obstacle_range: float
-    rate: float | str
-    resample: ResampleMode
-    max_gap: float | None
-    max_segment: int
-    speed_source: SpeedSource
-    median_window: int | None
-    subsample: str
-    agents: Sequence[str] | None
-    chunk_rows: int
-    block_seconds: float
-    auto_goal_count: int
-    online_min_speed: float
-    online_heading_window: float
 
 
 @dataclass(frozen=True)

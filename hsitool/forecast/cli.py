@@ -53,7 +53,14 @@ def forecast_cmd(
 
     params = ForecastParams(**given["forecast"])
     doc = run_forecast(
-        log, features, graph, out, params, queries=queries, train=train, **given["output"]
+        log,
+        features,
+        graph,
+        out,
+        params,
+        queries=queries,
+        train=train,
+        force=OutputOptions(**given["output"]).force,
     )
     text = f"{out / 'forecasts.parquet'}: {doc['n_forecasts']} forecasts"
     m = doc.get("metrics")

@@ -60,7 +60,7 @@ def watch_cmd(
     from hsitool.params import to_plain
 
     given["discover"].setdefault("max_samples", "realtime")  # a window update within a step
-    DiscoverParams(**given["discover"])  # checked before the log is opened
+    discover = DiscoverParams(**given["discover"])  # checked before the log is opened
     if not log.is_file():  # a FIFO, a device, a folder: refused before anything opens it
         raise not_a_file(log, "MCAP log")
     outs = [file_output(out, "rrd")] if out is not None else []
@@ -71,7 +71,7 @@ def watch_cmd(
         check_room(out)  # rerun's file sink blocks on a full disk: refuse one first
 
     params = WatchParams(
-        **given["watch"], features=FeatureParams(**given["features"]), discover=given["discover"]
+        **given["watch"], features=FeatureParams(**given["features"]), discover=discover
     )
     from hsitool.viz.cli import connect_url
 
@@ -82,7 +82,11 @@ def watch_cmd(
         write_manifest(
             windows_out,
             stage="watch",
-            params={**to_plain(params), "features": to_plain(params.features)},
+            params={
+                **to_plain(params),
+                "features": to_plain(params.features),
+                "discover": to_plain(params.discover),
+            },
             inputs=[log],
             extra={"outputs": written},
         )

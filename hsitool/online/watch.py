@@ -18,14 +18,14 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import pyarrow as pa
 import pyarrow.compute as pc
 
+from hsitool.causal.params import DiscoverParams
 from hsitool.causal.window import TOLERANCE_S, WindowResult, WindowRunner, window_base
 from hsitool.features.params import FeatureParams
 from hsitool.params import opt
@@ -41,7 +41,7 @@ class WatchParams:
     """Everything ``watch`` needs besides the log and the outputs.
 
     ``features`` as for ``hsitool features`` (``rate`` / ``max_gap`` None: from the first chunk);
-    ``discover``: :func:`hsitool.causal.discover.discover` keywords (test, alpha, ...).
+    ``discover``: the :class:`~hsitool.causal.params.DiscoverParams` of every window.
     ``idle_timeout`` None waits for a growing log forever (until its data end or Ctrl-C).
     ``segment_seconds`` None cuts feature segments every ``step`` seconds (``max_segment``; a
     row settles only when its segment closes); the offline features need the same
@@ -77,7 +77,7 @@ class WatchParams:
         ),
     )
     features: FeatureParams = field(default_factory=FeatureParams, metadata=opt("", cli=False))
-    discover: Mapping[str, Any] = field(default_factory=dict, metadata=opt("", cli=False))
+    discover: DiscoverParams = field(default_factory=DiscoverParams, metadata=opt("", cli=False))
 
 
 @dataclass
@@ -98,7 +98,7 @@ class _Windows:
     def __init__(self, p: WatchParams, variables: list[str]) -> None:
         self.p = p
         self.columns = ["t", "agent_id", "segment", *variables]
-        self.runner = WindowRunner(variables, min_samples=p.min_samples, **dict(p.discover))
+        self.runner = WindowRunner(variables, p.discover, min_samples=p.min_samples)
         self.parts: list[pa.Table] = []
         self.t_min = math.inf
         self.t_max = -math.inf
@@ -167,7 +167,7 @@ def watch(
         path, follow=params.follow, poll_s=params.poll_s, idle_timeout=params.idle_timeout
     )
     state = FollowedLog()
-    variables = list(params.discover.get("variables") or params.features.variables)
+    variables = list(params.discover.variables or params.features.variables)
     windows = _Windows(params, variables)
     online: OnlineFeatures | None = None
     interrupted = False

@@ -12,7 +12,6 @@ import logging
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import pyarrow.compute as pc
 
@@ -51,6 +50,7 @@ SAMPLES = (
 def make_samples(out_dir: str | Path) -> list[Path]:
     """Write every sample (raw file, goals CSV, converted MCAP) into ``out_dir``."""
     from hsitool.ingest import convert
+    from hsitool.ingest.params import AtcIngest, ThorIngest
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -64,13 +64,14 @@ def make_samples(out_dir: str | Path) -> list[Path]:
             write_atc_csv(result, raw)
         goals = write_goals_csv(result, goals_csv_path(raw))
         mcap = out / f"{s.stem}.mcap"
-        options: dict[str, Any] = {}
+        params: ThorIngest | AtcIngest = ThorIngest(goals=str(goals))
         if s.fmt == "atc":  # ATC has no kinds: name the robot's person id to the converter
             ids = atc_person_ids(result)
             tracks = result.tracks
             robots = tracks.filter(pc.equal(tracks.column("kind"), "robot")).column("agent_id")
-            options["robots"] = tuple(str(ids[n]) for n in pc.unique(robots).to_pylist())
-        convert(raw, mcap, fmt=s.fmt, goals=goals, **options)
+            named = tuple(str(ids[n]) for n in pc.unique(robots).to_pylist())
+            params = AtcIngest(goals=str(goals), robots=named)
+        convert(raw, mcap, params)
         written += [raw, goals, mcap]
         log.info("sample %s: %s", s.stem, ", ".join(p.name for p in (raw, goals, mcap)))
     return written

@@ -103,6 +103,7 @@ def viz(
     from hsitool.errors import not_a_file
     from hsitool.outputs import file_output, guard
     from hsitool.viz.recording import (
+        RecordingInputs,
         check_span,
         check_time,
         load_inputs,
@@ -126,14 +127,18 @@ def viz(
         outs.append(file_output(screenshot, "png"))
     guard(outs, sources, force=force)
     url = connect_url(connect) if connect else None
-    paths = dict(
-        features=features,
-        graph=graph,
-        predictions=predictions,
-        whatif=whatif,
-        forecasts=forecasts,
-    )
-    common = dict(**paths, **params.load_options())
+
+    def load() -> RecordingInputs:
+        return load_inputs(
+            log_path,
+            params,
+            features=features,
+            graph=graph,
+            predictions=predictions,
+            whatif=whatif,
+            forecasts=forecasts,
+        )
+
     if out is not None:
         saved = write_recording(
             log_path,
@@ -156,7 +161,7 @@ def viz(
         from hsitool.viz.blueprint import build_blueprint
         from hsitool.viz.recording import new_stream, record
 
-        inputs = load_inputs(log_path, **common)
+        inputs = load()
         rec = new_stream(inputs)
         rec.connect_grpc(url, default_blueprint=build_blueprint(inputs.layout))
         try:
@@ -171,7 +176,7 @@ def viz(
         check_port_free(port, "--port")  # one line, not the gRPC server's traceback
         if web:
             check_port_free(web_port, "--web-port")
-        inputs = load_inputs(log_path, **common)
+        inputs = load()
         rec, uri = serve_recording(inputs, port=port, bind=bind)
         viewer = None
         try:

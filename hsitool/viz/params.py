@@ -2,27 +2,13 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, TypedDict
 
 from hsitool.errors import OptionError
 from hsitool.params import at_least, freeze, opt
 from hsitool.viz.decimate import MAX_LOGGED_AGENTS, MAX_TRACK_ROWS
 
-__all__ = ["VizOptions", "VizParams"]
-
-
-class VizOptions(TypedDict, total=False):
-    """:class:`VizParams`' fields as typed keyword arguments of
-    :func:`hsitool.viz.write_recording` (mypy checks the names and kinds; the object validates)."""
-
-    agents: Sequence[str] | None
-    start: float | None
-    end: float | None
-    max_track_rows: int
-    max_series_agents: int
-    batch_rows: int
+__all__ = ["VizParams"]
 
 
 @dataclass(frozen=True)
@@ -56,13 +42,3 @@ class VizParams:
         at_least("batch_rows", self.batch_rows, 1)
         at_least("max_track_rows", self.max_track_rows, 0)
         at_least("max_series_agents", self.max_series_agents, 0)
-
-    def load_options(self) -> dict[str, Any]:
-        """The keyword arguments of :func:`hsitool.viz.recording.load_inputs` (0 = no cap)."""
-        return {
-            "agents": self.agents,
-            "start": self.start,
-            "end": self.end,
-            "max_track_rows": self.max_track_rows or None,
-            "max_series_agents": self.max_series_agents or None,
-        }

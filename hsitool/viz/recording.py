@@ -12,10 +12,9 @@ from __future__ import annotations
 import hashlib
 import logging
 import uuid
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Unpack
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pyarrow as pa
@@ -25,8 +24,6 @@ from hsitool.atomic import atomic_path
 from hsitool.errors import InputError, OutputError, VizError
 from hsitool.viz.blueprint import Layout, build_blueprint
 from hsitool.viz.decimate import (
-    MAX_LOGGED_AGENTS,
-    MAX_TRACK_ROWS,
     Decimation,
     FrameDecimator,
     top_feature_agents,
@@ -34,7 +31,7 @@ from hsitool.viz.decimate import (
 from hsitool.viz.forecast import Forecasts, log_forecasts, read_forecasts
 from hsitool.viz.graph import log_graph, read_graph
 from hsitool.viz.info import info_markdown, log_info
-from hsitool.viz.params import VizOptions, VizParams
+from hsitool.viz.params import VizParams
 from hsitool.viz.prediction import Predictions, log_predictions, read_predictions
 from hsitool.viz.series import SERIES_VARIABLES, log_features
 from hsitool.viz.style import TimeAxis
@@ -170,26 +167,26 @@ def check_span(start: float | None, end: float | None) -> None:
 
 def load_inputs(
     log_path: str | Path,
+    params: VizParams | None = None,
     *,
     features: str | Path | None = None,
     graph: str | Path | None = None,
     predictions: str | Path | None = None,
     whatif: str | Path | None = None,
     forecasts: str | Path | None = None,
-    agents: Sequence[str] | None = None,
-    start: float | None = None,
-    end: float | None = None,
-    max_track_rows: int | None = MAX_TRACK_ROWS,
-    max_series_agents: int | None = MAX_LOGGED_AGENTS,
 ) -> RecordingInputs:
     """Check and load the inputs of a recording; bad input raises ``InputError`` / ``VizError``.
 
-    Without ``agents`` and a time span, a log of more than ``max_track_rows`` states is recorded
-    at every k-th time step and series are logged for at most ``max_series_agents`` agents (see
-    :mod:`hsitool.viz.decimate`; 0 or None: no cap).
+    ``params`` (:class:`~hsitool.viz.params.VizParams`): without ``agents`` and a time span, a
+    log of more than ``max_track_rows`` states is recorded at every k-th time step and series
+    are logged for at most ``max_series_agents`` agents (see :mod:`hsitool.viz.decimate`; 0: no
+    cap).
     """
     from hsitool.ingest import read_agents, read_goals, read_metadata, read_obstacles
 
+    prm = params or VizParams()
+    agents, start, end = prm.agents, prm.start, prm.end
+    max_track_rows, max_series_agents = prm.max_track_rows or None, prm.max_series_agents or None
     p = Path(log_path)
     check_span(start, end)
     metadata = read_metadata(p)
@@ -421,7 +418,6 @@ def write_recording(
     forecasts: str | Path | None = None,
     connect: str | None = None,
     force: bool = False,
-    **options: Unpack[VizOptions],
 ) -> Path:
     """Write a Rerun recording of ``log`` (and its features, graph, predictions) to ``out_rrd``.
 
@@ -431,28 +427,27 @@ def write_recording(
     (a ``rerun+http://HOST:PORT/proxy`` URL) also streams the recording to a running viewer.
     The file appears at ``out_rrd`` only once complete, footer included. A huge log is
     decimated to stay viewable (``max_track_rows``, ``max_series_agents``: see
-    :func:`load_inputs`). ``params`` (or its fields as keyword ``options``) are the
-    :class:`~hsitool.viz.params.VizParams`. The file appears at ``out_rrd`` only once complete,
+    :func:`load_inputs`). ``params`` are the :class:`~hsitool.viz.params.VizParams`
+    (None: the defaults). The file appears at ``out_rrd`` only once complete,
     footer included; an existing file that is not an hsitool recording is refused unless
     ``force`` (:mod:`hsitool.outputs`).
     """
     import rerun as rr
 
     from hsitool.outputs import check_room, file_output, guard
-    from hsitool.params import from_plain, updated
 
-    p = updated(params, options) if params is not None else from_plain(VizParams, options)
+    p = params or VizParams()
     sources = [log, features, graph, predictions, whatif, forecasts]
     guard([file_output(out_rrd, "rrd")], sources, force=force)
     check_room(out_rrd)  # rerun's file sink blocks on a full disk: refuse one first
     inputs = load_inputs(
         log,
+        p,
         features=features,
         graph=graph,
         predictions=predictions,
         whatif=whatif,
         forecasts=forecasts,
-        **p.load_options(),
     )
     out = Path(out_rrd)
     blueprint = build_blueprint(inputs.layout)

@@ -38,7 +38,9 @@ def whatif_cmd(
     from hsitool.whatif.io import run_whatif
 
     params = WhatIfParams(**given["whatif"])
-    table = run_whatif(features_dir, graph, out, params, **given["output"])
+    table = run_whatif(
+        features_dir, graph, out, params, force=OutputOptions(**given["output"]).force
+    )
     overall = [e for e in table if e.lead == 0]
     text = ", ".join(
         f"{e.variable} {d.value:+.4g} [{d.low:+.4g}, {d.high:+.4g}]"

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 from hsitool.whatif.effects import Effect
 from hsitool.whatif.params import WhatIfParams
@@ -18,17 +17,17 @@ def run_whatif(
     params: WhatIfParams | None = None,
     *,
     force: bool = False,
-    **options: Any,
 ) -> list[Effect]:
     """:func:`hsitool.whatif.whatif` on a features folder, written into ``out_dir`` (see
     :mod:`hsitool.whatif.report`); an existing folder that is not a whatif output is refused
-    unless ``force``. Returns the summary's effects."""
+    unless ``force``. ``params`` are the :class:`WhatIfParams` (None: the defaults). Returns
+    the summary's effects."""
     from hsitool.causal.graph import CausalGraph
     from hsitool.outputs import folder_output, guard
     from hsitool.whatif.report import write_whatif
-    from hsitool.whatif.run import whatif, whatif_params
+    from hsitool.whatif.run import whatif
 
-    prm = whatif_params(params, options)
+    prm = params or WhatIfParams()
     graph_path = Path(graph_json)
     guard([folder_output(out_dir, "whatif")], [features_dir, graph_path], force=force)
     graph = CausalGraph.read(graph_path)

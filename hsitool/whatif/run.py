@@ -13,7 +13,7 @@ import pyarrow as pa
 from hsitool.causal.graph import CausalGraph
 from hsitool.causal.panel import load_panel
 from hsitool.errors import WhatIfError
-from hsitool.params import from_plain, to_plain, updated
+from hsitool.params import to_plain
 from hsitool.threads import pinned
 from hsitool.whatif.data import RolloutData, Runs, load_rollout_data, make_runs
 from hsitool.whatif.params import WhatIfParams
@@ -21,7 +21,7 @@ from hsitool.whatif.robot import PathState, RobotChange, Scene
 from hsitool.whatif.scm import Hook, StructuralModel, fit_structural_model, roll
 from hsitool.whatif.spec import Intervention
 
-__all__ = ["WhatIfResult", "whatif", "whatif_params"]
+__all__ = ["WhatIfResult", "whatif"]
 
 log = logging.getLogger(__name__)
 
@@ -66,13 +66,6 @@ class WhatIfResult:
             if n in ANGLE_VARIABLES:
                 out[..., j] = wrap_diff(self.intervened[..., j], self.factual[..., j])
         return np.where(self.valid[..., None], out, np.nan)
-
-
-def whatif_params(params: WhatIfParams | None, options: dict[str, Any]) -> WhatIfParams:
-    """``params`` with ``options`` replaced, or the :class:`WhatIfParams` of ``options``."""
-    if params is None:
-        return from_plain(WhatIfParams, options)
-    return updated(params, options)
 
 
 def _robot_change(ivs: list[Intervention]) -> RobotChange | None:
@@ -164,11 +157,11 @@ def whatif(
     data: pa.Table | str | Path,
     graph: CausalGraph | str | Path,
     params: WhatIfParams | None = None,
-    **options: Any,
 ) -> WhatIfResult:
     """Fit the structural model of ``graph`` on ``data`` (a features folder or table) and run
-    it factual and intervened (see docs/whatif.md); ``params`` or its fields as ``options``."""
-    prm = whatif_params(params, options)
+    it factual and intervened (see docs/whatif.md); ``params`` are the :class:`WhatIfParams`
+    (None: the defaults)."""
+    prm = params or WhatIfParams()
     g = graph if isinstance(graph, CausalGraph) else CausalGraph.read(graph)
     names = list(g.variables)
     ivs = prm.interventions(names)

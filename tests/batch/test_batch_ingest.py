@@ -9,6 +9,7 @@ import pytest
 from batch_support import write_atc_csv
 
 from hsitool.batch import run
+from hsitool.batch.params import BatchParams
 from hsitool.ingest import read_metadata, read_tracks
 
 
@@ -21,7 +22,7 @@ def test_atc_days_ingested_and_bad_line_reported(tmp_path: Path, scheduler: str)
     lines[49] = lines[49].replace(",1000,", ",1000,not-a-number-x,", 1).replace(",", ";", 1)
     bad.write_text("\n".join(lines) + "\n")
     out = tmp_path / "out"
-    summary = run([*days, bad], out, fmt="atc", stages=["ingest"], scheduler=scheduler)
+    summary = run([*days, bad], out, BatchParams(scheduler=scheduler), fmt="atc", stages=["ingest"])
     by = summary.by_name()
     for i, day in enumerate(days):
         result = by[day.stem]
@@ -37,15 +38,17 @@ def test_atc_days_ingested_and_bad_line_reported(tmp_path: Path, scheduler: str)
     assert f"{bad.name}:50" in (failed.error or "")  # names the file and line
     assert not (out / bad.stem).exists()
 
-    again = run([*days, bad], out, fmt="atc", stages=["ingest"], scheduler=scheduler, retries=0)
+    again = run(
+        [*days, bad], out, BatchParams(scheduler=scheduler, retries=0), fmt="atc", stages=["ingest"]
+    )
     assert [r.status for r in again.logs] == ["skipped"] * 3 + ["failed"]
     assert again.logs[3].attempts == 1
     redo = run(
         [days[0], bad],
         out,
+        BatchParams(scheduler=scheduler),
         fmt="atc",
         stages=["ingest"],
-        scheduler=scheduler,
         stage_options={"ingest": {"on_bad": "skip"}},
     )
     assert [r.status for r in redo.logs] == ["ok", "ok"]  # a changed parameter redoes the log
@@ -65,9 +68,9 @@ def test_sample_thor_log_through_ingest_and_features(tmp_path: Path, scheduler: 
     summary = run(
         [tsv],
         tmp_path,
+        BatchParams(scheduler=scheduler),
         fmt="thor",
         stages=["ingest", "features"],
-        scheduler=scheduler,
         stage_options=options,
     )
     result = summary.logs[0]

@@ -17,10 +17,10 @@ import signal, sys
 sys.path.insert(0, {here!r})
 import batch_support, cloudpickle
 cloudpickle.register_pickle_by_value(batch_support)
-from hsitool.batch import run
+from hsitool.batch import BatchParams, run
 if __name__ == "__main__":
     signal.signal(signal.SIGINT, signal.default_int_handler)
-    run({inputs!r}, {out!r}, fmt="mcap", stages=[batch_support.SLOW], workers=1,
+    run({inputs!r}, {out!r}, BatchParams(workers=1), fmt="mcap", stages=[batch_support.SLOW],
         stage_options={{"slow": {{"started": {started!r}, "seconds": 120}}}})
 """
 

@@ -9,7 +9,9 @@ from batch_support import write_sim_log
 
 from hsitool import causal
 from hsitool.batch import run
+from hsitool.batch.params import BatchParams
 from hsitool.batch.pool import pinned_map
+from hsitool.causal.params import DiscoverParams
 
 
 def _prefixes(dask_scheduler: Any) -> list[str]:
@@ -26,22 +28,26 @@ def test_pooled_discovery_on_the_cluster_equals_serial(tmp_path: Path, scheduler
     summary = run(
         logs,
         out,
+        BatchParams(scheduler=scheduler, discover_pooled=True),
         fmt="mcap",
         stages=["ingest", "features"],
-        scheduler=scheduler,
         stage_options={"discover": {"test": "gpdc-fast"}},
-        discover_pooled=True,
     )
     assert summary.ok and summary.pooled_graph == str(out / "_pooled_discover")
-    serial = causal.run_discover(out / "_pooled", tmp_path / "serial", test="gpdc-fast")
+    serial = causal.run_discover(
+        out / "_pooled", tmp_path / "serial", DiscoverParams(test="gpdc-fast")
+    )
     assert serial.links
     text = (tmp_path / "serial" / "graph.json").read_text()
     assert (out / "_pooled_discover" / "graph.json").read_text() == text
     with Client(scheduler) as client:
         assert "call_pinned" in client.run_on_scheduler(_prefixes)  # the tests ran as tasks
         causal.run_discover(
-            out / "_pooled", tmp_path / "direct", test="parcorr", map_fn=pinned_map(client)
+            out / "_pooled",
+            tmp_path / "direct",
+            DiscoverParams(test="parcorr"),
+            map_fn=pinned_map(client),
         )
-    causal.run_discover(out / "_pooled", tmp_path / "direct_serial", test="parcorr")
+    causal.run_discover(out / "_pooled", tmp_path / "direct_serial", DiscoverParams(test="parcorr"))
     direct = (tmp_path / "direct" / "graph.json").read_text()
     assert direct == (tmp_path / "direct_serial" / "graph.json").read_text()

@@ -10,6 +10,7 @@ import pytest
 from batch_support import write_sim_log
 
 from hsitool.batch import run
+from hsitool.batch.params import BatchParams
 from hsitool.features import load_features
 
 
@@ -28,16 +29,22 @@ def test_whole_pipeline_per_log_then_pooled_discovery(
     summary = run(
         sim_logs,
         out,
+        BatchParams(scheduler=scheduler, discover_pooled=True),
         fmt="mcap",
-        scheduler=scheduler,
         stage_options=options,
-        discover_pooled=True,
     )
     assert summary.ok, [r.error for r in summary.logs]
     for result in summary.logs:
         folder = out / result.name
-        assert result.artefacts == ["features/", "discover/", "predict/", "recording.rrd"]
-        assert json.loads((folder / "discover" / "graph.json").read_text())["test"] == "parcorr"
+        assert result.artefacts == [
+            "log.mcap",
+            "features/",
+            "graph/",
+            "predict/",
+            "recording.rrd",
+            "report.md",
+        ]
+        assert json.loads((folder / "graph" / "graph.json").read_text())["test"] == "parcorr"
         metrics = json.loads((folder / "predict" / "metrics.json").read_text())
         assert set(metrics["variables"]) == {"theta_g", "d_g", "v"}
         assert (folder / "recording.rrd").stat().st_size > 0
@@ -62,10 +69,9 @@ def test_whole_pipeline_per_log_then_pooled_discovery(
     again = run(
         sim_logs,
         out,
+        BatchParams(scheduler=scheduler, discover_pooled=True),
         fmt="mcap",
-        scheduler=scheduler,
         stage_options=options,
-        discover_pooled=True,
     )
     assert [r.status for r in again.logs] == ["skipped", "skipped"]
     # pooled features and pooled graph reused

@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 
 from hsitool.batch import run
+from hsitool.batch.params import BatchParams
 from hsitool.features import load_features
 
 REAL = Path(__file__).resolve().parents[3] / "shared" / "data" / "real" / "eth_ucy"
@@ -32,9 +33,9 @@ def test_eth_ucy_scenes_ingested_and_featured(tmp_path: Path, scheduler: str) ->
     summary = run(
         inputs,
         out,
+        BatchParams(scheduler=scheduler),
         fmt="csv",
         stages=["ingest", "features"],
-        scheduler=scheduler,
         stage_options={"ingest": csv, "features": {"goal_source": "auto"}},
     )
     assert summary.ok, [r.error for r in summary.logs]

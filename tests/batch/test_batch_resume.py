@@ -10,6 +10,7 @@ import pytest
 from batch_support import write_sim_log
 
 from hsitool.batch import BatchSummary, run
+from hsitool.batch.params import BatchParams
 from hsitool.features import load_features
 
 OPTIONS = {"discover": {"test": "parcorr"}}
@@ -19,11 +20,10 @@ def _run(logs: list[Path], out: Path, scheduler: str) -> BatchSummary:
     return run(
         logs,
         out,
+        BatchParams(scheduler=scheduler, pool=False),
         fmt="mcap",
         stages=["features", "discover"],
-        scheduler=scheduler,
         stage_options=OPTIONS,
-        pool=False,
     )
 
 
@@ -35,14 +35,14 @@ def test_resume_redoes_tampered_logs_and_skips_intact_ones(tmp_path: Path, sched
     out = tmp_path / "out"
     first = _run(logs, out, scheduler)
     assert first.ok, [r.error for r in first.logs]
-    graph_1 = (out / "walk_1" / "discover" / "graph.json").read_bytes()
+    graph_1 = (out / "walk_1" / "graph" / "graph.json").read_bytes()
     features_0 = load_features(out / "walk_0" / "features")
 
     part = sorted((out / "walk_0" / "features").rglob("*.parquet"))[0]
     data = bytearray(part.read_bytes())
     data[len(data) // 2] ^= 0x10  # one flipped bit inside a data page
     part.write_bytes(bytes(data))
-    (out / "walk_1" / "discover" / "graph.json").write_text("")
+    (out / "walk_1" / "graph" / "graph.json").write_text("")
     intact = (out / "walk_2" / "manifest.json").stat().st_mtime_ns
 
     again = _run(logs, out, scheduler)
@@ -54,7 +54,7 @@ def test_resume_redoes_tampered_logs_and_skips_intact_ones(tmp_path: Path, sched
     assert (out / "walk_2" / "manifest.json").stat().st_mtime_ns == intact
     # the redone logs are whole again: the same features and graph as the first run
     assert load_features(out / "walk_0" / "features").equals(features_0)
-    assert (out / "walk_1" / "discover" / "graph.json").read_bytes() == graph_1
+    assert (out / "walk_1" / "graph" / "graph.json").read_bytes() == graph_1
     doc = json.loads((out / "summary.json").read_text())
     assert {r["name"]: r["redone"] is not None for r in doc["logs"]} == {
         "walk_0": True,

@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 
 from hsitool.batch import run
+from hsitool.batch.params import BatchParams
 from hsitool.errors import BatchError
 from hsitool.ingest import read_metadata
 from tests.ingest.rosbag_support import people_bag
@@ -20,14 +21,14 @@ def test_folder_of_bags_ingested_one_task_each(tmp_path: Path, scheduler: str) -
     assert two.is_dir() and (two / "metadata.yaml").is_file()
     (bags / "notes.txt").write_text("not a bag\n")
     out = tmp_path / "out"
-    summary = run([bags], out, fmt="ros", stages=["ingest"], scheduler=scheduler)
+    summary = run([bags], out, BatchParams(scheduler=scheduler), fmt="ros", stages=["ingest"])
     by = summary.by_name()
     assert sorted(by) == ["walk_ros1", "walk_ros2"]
     for name, src in (("walk_ros1", one), ("walk_ros2", two)):
         assert by[name].status == "ok" and by[name].rows == 40, by[name]
         assert read_metadata(out / name / "log.mcap")["source_file"] == src.name
     # the ROS 2 bag folder given itself is one input; a re-run with the same bags is skipped
-    again = run([two], out, fmt="ros", stages=["ingest"], scheduler=scheduler)
+    again = run([two], out, BatchParams(scheduler=scheduler), fmt="ros", stages=["ingest"])
     assert [(r.name, r.status) for r in again.logs] == [("walk_ros2", "skipped")]
 
 

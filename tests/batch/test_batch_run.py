@@ -11,6 +11,7 @@ import pytest
 from batch_support import CRASH_ONCE, STATS, THREADS, write_log
 
 from hsitool.batch import run
+from hsitool.batch.params import BatchParams
 from hsitool.manifest import read_manifest
 
 
@@ -32,7 +33,9 @@ def test_logs_processed_and_corrupt_one_reported(
     logs: list[Path], tmp_path: Path, scheduler: str
 ) -> None:
     out = tmp_path / "out"
-    summary = run(logs, out, fmt="mcap", stages=["ingest", STATS], scheduler=scheduler, retries=1)
+    summary = run(
+        logs, out, BatchParams(scheduler=scheduler, retries=1), fmt="mcap", stages=["ingest", STATS]
+    )
     by = summary.by_name()
     assert [by[f"run_{i}"].status for i in range(3)] == ["ok"] * 3
     assert by["corrupt"].status == "failed"
@@ -43,7 +46,7 @@ def test_logs_processed_and_corrupt_one_reported(
         stats = pq.read_table(out / f"run_{i}" / "stats.parquet")
         assert stats.num_rows == 2 + i and set(stats["rows"].to_pylist()) == {200}
         assert by[f"run_{i}"].rows == 200 * (2 + i)
-        assert by[f"run_{i}"].artefacts == ["stats.parquet"]
+        assert by[f"run_{i}"].artefacts == ["log.mcap", "stats.parquet"]
     assert not (out / "corrupt").exists()
     assert _leftovers(out) == []
     doc = json.loads((out / "summary.json").read_text())
@@ -57,11 +60,11 @@ def test_logs_processed_and_corrupt_one_reported(
 def test_rerun_skips_and_changes_redo(logs: list[Path], tmp_path: Path, scheduler: str) -> None:
     out = tmp_path / "out"
     good = logs[:3]
-    first = run(good, out, fmt="mcap", stages=["ingest", STATS], scheduler=scheduler)
+    first = run(good, out, BatchParams(scheduler=scheduler), fmt="mcap", stages=["ingest", STATS])
     assert first.count("ok") == 3
     stamps = {i: (out / f"run_{i}" / "manifest.json").stat().st_mtime_ns for i in range(3)}
 
-    again = run(good, out, fmt="mcap", stages=["ingest", STATS], scheduler=scheduler)
+    again = run(good, out, BatchParams(scheduler=scheduler), fmt="mcap", stages=["ingest", STATS])
     assert [r.status for r in again.logs] == ["skipped"] * 3
     assert [r.rows for r in again.logs] == [400, 600, 800]  # reported from the manifests
     assert {i: (out / f"run_{i}" / "manifest.json").stat().st_mtime_ns for i in range(3)} == stamps
@@ -69,24 +72,25 @@ def test_rerun_skips_and_changes_redo(logs: list[Path], tmp_path: Path, schedule
     changed = run(
         good,
         out,
+        BatchParams(scheduler=scheduler),
         fmt="mcap",
         stages=["ingest", STATS],
-        scheduler=scheduler,
         stage_options={"stats": {"min_rows": 1000}},
     )
     assert [r.status for r in changed.logs] == ["ok"] * 3
     assert pq.read_table(out / "run_1" / "stats.parquet").num_rows == 0
     manifest = read_manifest(out / "run_1")
     assert manifest is not None
-    assert manifest["params"]["options"] == {"ingest": {}, "stats": {"min_rows": 1000}}
+    assert manifest["params"]["options"] == {"stats": {"min_rows": 1000}}  # your stages'
+    assert manifest["params"]["run"] == {"ingest": {"format": "mcap"}}  # the built-in ones
 
     write_log(good[2], seed=99, agents=4)  # a changed input is redone, the others skipped
     final = run(
         good,
         out,
+        BatchParams(scheduler=scheduler),
         fmt="mcap",
         stages=["ingest", STATS],
-        scheduler=scheduler,
         stage_options={"stats": {"min_rows": 1000}},
     )
     assert [r.status for r in final.logs] == ["skipped", "skipped", "ok"]
@@ -94,11 +98,10 @@ def test_rerun_skips_and_changes_redo(logs: list[Path], tmp_path: Path, schedule
     forced = run(
         good[:1],
         out,
+        BatchParams(scheduler=scheduler, resume=False),
         fmt="mcap",
         stages=["ingest", STATS],
-        scheduler=scheduler,
         stage_options={"stats": {"min_rows": 1000}},
-        resume=False,
     )
     assert forced.logs[0].status == "ok"
 
@@ -113,10 +116,9 @@ def test_killed_worker_task_is_retried(logs: list[Path], tmp_path: Path, schedul
     summary = run(
         logs[:2],
         out,
+        BatchParams(scheduler=scheduler, retries=1),
         fmt="mcap",
         stages=[CRASH_ONCE],
-        scheduler=scheduler,
-        retries=1,
         stage_options={"crash_once": {"marker": str(marker)}},
     )
     assert marker.exists()  # the first attempt ran and killed its worker process
@@ -144,10 +146,9 @@ def test_local_cluster_on_demand_pins_threads_and_reports_worker_death(
     summary = run(
         logs[:2],
         out,
+        BatchParams(workers=2, retries=0),
         fmt="mcap",
         stages=[THREADS, CRASH_ONCE],
-        workers=2,
-        retries=0,  # the local cluster then allows no worker death either
         stage_options=options,
     )
     assert summary.workers == 2
@@ -162,10 +163,9 @@ def test_local_cluster_on_demand_pins_threads_and_reports_worker_death(
     again = run(
         logs[:2],
         out,
+        BatchParams(scheduler=scheduler, retries=0),
         fmt="mcap",
         stages=[THREADS, CRASH_ONCE],
-        scheduler=scheduler,
-        retries=0,
         stage_options=options,
     )
     statuses = {r.name: r.status for r in again.logs}

@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 from batch_support import STATS
 
+from hsitool.batch.params import BatchParams
 from hsitool.batch.stages import normalise_options, resolve_stages
 from hsitool.errors import BatchError
 
@@ -74,28 +75,30 @@ def test_pooled_discovery_needs_features_and_checks_its_options(tmp_path: Path) 
 
     log = write_log(tmp_path / "a.mcap")
     with pytest.raises(BatchError, match="needs the features stage"):
-        run([log], tmp_path / "o", fmt="mcap", stages=["ingest"], discover_pooled=True)
+        run([log], tmp_path / "o", BatchParams(discover_pooled=True), fmt="mcap", stages=["ingest"])
     with pytest.raises(BatchError, match="unknown option"):
         run(
             [log],
             tmp_path / "o",
+            BatchParams(discover_pooled=True),
             fmt="mcap",
             stages=["features"],
-            discover_pooled=True,
             stage_options={"discover": {"tset": "parcorr"}},
         )
     assert not (tmp_path / "o").exists()
 
 
-def test_built_in_stages_build_their_parameter_objects_by_function() -> None:
-    """No "module:callable" strings: each built-in stage names the function that builds the
-    parameter object it hands whole to its library function."""
-    from hsitool.batch.stages import STAGES
+def test_built_in_stages_are_the_pipeline_steps_with_one_run_config() -> None:
+    """No "module:callable" strings: a built-in stage is the pipeline's step of its name, and
+    the batch's options become the stages' parameter objects once (a RunConfig)."""
+    from hsitool.batch.stages import STAGES, batch_config
     from hsitool.features.params import FeatureParams
     from hsitool.ingest.params import ThorIngest
+    from hsitool.steps import STEPS
 
-    assert all(callable(s.params) for s in STAGES.values())
-    features = STAGES["features"].params
-    assert features is not None and features("thor", {"rate": 5.0}) == FeatureParams(rate=5.0)
-    ingest = STAGES["ingest"].params
-    assert ingest is not None and ingest("thor", {}) == ThorIngest()
+    assert list(STAGES) == list(STEPS) and all(s.func is None for s in STAGES.values())
+    config = batch_config("thor", {"features": {"rate": 5.0}}, ["ingest", "features"])
+    assert config.features == FeatureParams(rate=5.0)
+    assert config.ingest == ThorIngest() and config.viz is None  # viz not run
+    with pytest.raises(BatchError, match="stage 'ingest': out: not an option of format thor"):
+        batch_config("thor", {"ingest": {"out": "x"}}, ["ingest"])

@@ -93,4 +93,4 @@ def test_stage_commands_pipeline_batch_and_config_agree(
         "--scheduler",
         scheduler,
     )
-    assert _outcome(batch / "walk" / "discover", batch / "walk" / "predict") == expected
+    assert _outcome(batch / "walk" / "graph", batch / "walk" / "predict") == expected

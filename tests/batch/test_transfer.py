@@ -13,6 +13,7 @@ import pytest
 from hsitool.batch.pool import POOLED_GRAPH_DIR
 from hsitool.batch.transfer import leave_one_log_out
 from hsitool.causal import AutoLink, CausalGraph, Link
+from hsitool.causal.params import PredictParams
 from hsitool.errors import BatchError
 
 NAMES = ["theta_g", "d_g", "v"]
@@ -70,7 +71,7 @@ def test_every_log_is_tested_on_models_of_the_others(tmp_path: Path) -> None:
     for k, name in enumerate(("a", "b", "c")):
         _log(tmp_path, name, seed=k)
     _graph(tmp_path)
-    dest = leave_one_log_out(tmp_path, {"max_train": 100, "bootstrap": 50})
+    dest = leave_one_log_out(tmp_path, PredictParams(max_train=100, ci_resamples=50))
     summary = json.loads((dest / "summary.json").read_text())
     assert set(summary) == {"a", "b", "c"}
     assert summary["b"]["trained_on"] == ["a", "c"]

@@ -11,6 +11,7 @@ from causal_synth import lag1_graph
 
 from hsitool.causal import CausalGraph, predict
 from hsitool.causal.baselines import constant_velocity, persistence, wrap_angle
+from hsitool.causal.params import PredictParams
 from hsitool.causal.uncertainty import ErrorSums, wrap_diff
 
 
@@ -92,7 +93,9 @@ def _auto_graph(names: list[str]) -> CausalGraph:
 
 def test_predict_scores_the_baselines_by_hand() -> None:
     table = _walkers()
-    result = predict(table, _auto_graph(["theta_g", "d_g", "v"]), max_train=100, bootstrap=50)
+    result = predict(
+        table, _auto_graph(["theta_g", "d_g", "v"]), PredictParams(max_train=100, ci_resamples=50)
+    )
     d = result.variables["d_g"]
     # constant velocity is exact on straight constant-speed walks
     assert d.metrics["constant_velocity"]["mae"] == pytest.approx(0.0, abs=1e-9)

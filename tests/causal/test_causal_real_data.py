@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 
 from hsitool.causal import run_discover, run_predict
+from hsitool.causal.params import DiscoverParams, PredictParams
+from hsitool.features.params import FeatureParams
 
 REAL = Path(__file__).resolve().parents[3] / "shared" / "data" / "real"
 if not REAL.is_dir():
@@ -45,9 +47,11 @@ def _run(
     from hsitool.features import compute_features
 
     # the ETH destinations lie outside the tracked area: goals mined from the tracks
-    compute_features(log, tmp / "f", scenario=scenario, goals="auto", **features)  # type: ignore[arg-type]
-    graph = run_discover(tmp / "f", tmp / "g", test="parcorr", skip_bad_agents=True)
-    run_predict(tmp / "f", tmp / "g" / "graph.json", tmp / "p", max_train=300)
+    compute_features(
+        log, tmp / "f", FeatureParams(scenario=scenario, goal_source="auto", **features)
+    )  # type: ignore[arg-type]
+    graph = run_discover(tmp / "f", tmp / "g", DiscoverParams(test="parcorr", strict=not (True)))
+    run_predict(tmp / "f", tmp / "g" / "graph.json", tmp / "p", PredictParams(max_train=300))
     doc = json.loads((tmp / "g" / "graph.json").read_text())
     metrics = json.loads((tmp / "p" / "metrics.json").read_text())
     assert doc["variables"] == graph.variables and graph.params["data"]["n_series"] >= min_series
@@ -114,12 +118,12 @@ def test_hotel_destinations_low_coverage_agents_left_out(
     cols = {"time": "0", "id": "1", "x": "2", "y": "4", "vx": "5", "vy": "7"}
     convert(HOTEL / "obsmat.txt", log, fmt="csv", sep="whitespace", time_scale=0.04, **cols)
     with caplog.at_level(logging.WARNING, logger="hsitool"):
-        summary = compute_features(log, tmp_path / "f", goals=csv)
+        summary = compute_features(log, tmp_path / "f", FeatureParams(goal_source=str(csv)))
     assert summary.low_goal_coverage and summary.agents_with_goal < summary.agents // 10
     assert any("--goal-source auto" in r.getMessage() for r in caplog.records)
-    graph = run_discover(tmp_path / "f", tmp_path / "g", test="parcorr")
+    graph = run_discover(tmp_path / "f", tmp_path / "g", DiscoverParams(test="parcorr"))
     data = graph.params["data"]
     assert data["skipped_by_reason"]["no_defined_sample"] > 300
     assert data["n_agents"] + data["n_skipped_agents"] == summary.agents
     with pytest.raises(CausalError, match="--strict"):
-        run_discover(tmp_path / "f", tmp_path / "g2", test="parcorr", strict=True)
+        run_discover(tmp_path / "f", tmp_path / "g2", DiscoverParams(test="parcorr", strict=True))

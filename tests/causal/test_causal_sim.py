@@ -12,6 +12,8 @@ from pathlib import Path
 import pytest
 
 from hsitool.causal import discover, predict
+from hsitool.causal.params import DiscoverParams, PredictParams
+from hsitool.features.params import FeatureParams
 
 
 def _sim_features(tmp: Path, scenario: str, seed: int, duration: float) -> tuple[Path, set]:
@@ -29,7 +31,9 @@ def _sim_features(tmp: Path, scenario: str, seed: int, duration: float) -> tuple
     # interpolates between observations measures it at t; the default causal grid (hold) sees
     # the backward slope v(t - 1), for which the simulator's d_g(t-1) -> v(t) acts at lag 2.
     compute_features(
-        log, tmp / f"features-{scenario}-{seed}", scenario=scenario, resample="interpolate"
+        log,
+        tmp / f"features-{scenario}-{seed}",
+        FeatureParams(scenario=scenario, resample="interpolate"),
     )
     return tmp / f"features-{scenario}-{seed}", {tuple(x) for x in result.truth["links"]}
 
@@ -41,7 +45,7 @@ def sim_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def test_human_goal_graph_recovered_with_fast_gpdc(sim_dir: Path) -> None:
     features, truth = _sim_features(sim_dir, "human-goal", seed=0, duration=60.0)
-    graph = discover(features, test="gpdc-fast", skip_bad_agents=True)
+    graph = discover(features, DiscoverParams(test="gpdc-fast", strict=not (True)))
     assert graph.variables == ["theta_g", "d_g", "v"]
     assert graph.edges() == truth
     assert sorted(graph.autodependency) == sorted(graph.variables)
@@ -49,7 +53,7 @@ def test_human_goal_graph_recovered_with_fast_gpdc(sim_dir: Path) -> None:
 
 def test_moving_obstacles_expected_links_recovered_with_fast_gpdc(sim_dir: Path) -> None:
     features, truth = _sim_features(sim_dir, "moving-obstacles", seed=1, duration=60.0)
-    graph = discover(features, test="gpdc-fast", skip_bad_agents=True)
+    graph = discover(features, DiscoverParams(test="gpdc-fast", strict=not (True)))
     assert graph.variables == ["d_g", "v", "risk"]
     assert truth <= graph.edges()  # recall 1; see the note on d_g <-> risk in docs/causal.md
     assert graph.params["data"]["skipped_agents"] == ["Citi_1"]  # the robot has no goal
@@ -58,7 +62,7 @@ def test_moving_obstacles_expected_links_recovered_with_fast_gpdc(sim_dir: Path)
 def test_parcorr_finds_only_true_links_on_simulator(sim_dir: Path) -> None:
     for scenario, seed in (("human-goal", 0), ("moving-obstacles", 1)):
         features, truth = _sim_features(sim_dir, scenario, seed=seed, duration=60.0)
-        graph = discover(features, test="parcorr", skip_bad_agents=True)
+        graph = discover(features, DiscoverParams(test="parcorr", strict=not (True)))
         assert graph.edges() and graph.edges() <= truth, scenario  # precision 1 (linear test)
 
 
@@ -72,8 +76,8 @@ def test_causal_prediction_on_simulator(sim_dir: Path) -> None:
     of v_perp / d_g: predictive, though not a causal parent in the simulator's structure.)
     """
     features, _ = _sim_features(sim_dir, "human-goal", seed=2, duration=60.0)
-    graph = discover(features, test="gpdc-fast", skip_bad_agents=True)
-    result = predict(features, graph, max_train=400)
+    graph = discover(features, DiscoverParams(test="gpdc-fast", strict=not (True)))
+    result = predict(features, graph, PredictParams(max_train=400))
     assert any(not r.same_model for r in result.variables.values())  # a strict subset exists
     for v, r in result.variables.items():
         nm = {k: r.metrics[k]["nmae"] for k in ("causal", "non_causal", "persistence")}

@@ -12,6 +12,7 @@ from causal_synth import simulate_scm
 
 from hsitool.causal import discover
 from hsitool.causal.checks import check_inputs, motion_warnings
+from hsitool.causal.params import DiscoverParams
 
 
 def _with_risk_exp_v(share: float) -> pa.Table:
@@ -24,7 +25,7 @@ def _with_risk_exp_v(share: float) -> pa.Table:
 
 
 def test_risk_equal_to_exp_v_everywhere_is_left_out_of_discovery() -> None:
-    graph = discover(_with_risk_exp_v(1.0), test="parcorr", resamples=0)
+    graph = discover(_with_risk_exp_v(1.0), DiscoverParams(test="parcorr", resamples=0))
     assert graph.variables == ["d_g", "v"]
     checks = graph.params["data"]["checks"]
     assert "risk" in checks["left_out"] and checks["derived"]["risk"]["share"] == 1.0

@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 
 from hsitool.causal import discover
+from hsitool.causal.params import DiscoverParams
+from hsitool.features.params import FeatureParams
 
 REAL = Path(__file__).resolve().parents[3] / "shared" / "data" / "real"
 if not REAL.is_dir():
@@ -39,7 +41,7 @@ def eth_features(tmp_path_factory: pytest.TempPathFactory) -> Path:
         dataset="eth",
         run="seq_eth",
     )
-    compute_features(tmp / "eth.mcap", tmp / "f", goals="auto")
+    compute_features(tmp / "eth.mcap", tmp / "f", FeatureParams(goal_source="auto"))
     return tmp / "f"
 
 
@@ -74,8 +76,8 @@ def test_fast_statistics_and_p_values_are_tigramites_on_real_samples(eth_feature
 @pytest.mark.slow
 def test_same_links_as_tigramite_on_real_samples(eth_features: Path) -> None:
     options = dict(max_samples=200, seed=1, resamples=0, min_strength=0.0)
-    ref = discover(eth_features, test="gpdc", **options)
-    fast = discover(eth_features, test="gpdc-fast", **options)
+    ref = discover(eth_features, DiscoverParams(test="gpdc", **options))  # type: ignore[arg-type]
+    fast = discover(eth_features, DiscoverParams(test="gpdc-fast", **options))  # type: ignore[arg-type]
     assert fast.params["data"]["n_samples"] == ref.params["data"]["n_samples"]
     assert fast.edges() == ref.edges()
     for a, b in zip(sorted(ref.links, key=str), sorted(fast.links, key=str), strict=True):

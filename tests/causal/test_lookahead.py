@@ -12,7 +12,9 @@ import pytest
 
 from hsitool import sim
 from hsitool.causal import AutoLink, CausalGraph, Link, predict
+from hsitool.causal.params import PredictParams
 from hsitool.features import compute_features, load_features
+from hsitool.features.params import FeatureParams
 from hsitool.ingest import SourceInfo, TrackWriter
 
 #: between two observations (they are 0.4 s apart from t = 0): moved are those from 30.0 s on
@@ -42,7 +44,9 @@ def _features(tmp_path: Path, name: str, shift: float, resample: str) -> Path:
     log = _log(tmp_path / f"{name}.mcap", shift)
     out = tmp_path / name
     compute_features(
-        log, out, rate=10.0, goal_mode="online", speed_source="positions", resample=resample
+        log,
+        out,
+        FeatureParams(rate=10.0, goal_mode="online", speed_source="positions", resample=resample),
     )
     return out
 
@@ -80,9 +84,9 @@ def test_moving_later_observations_changes_nothing_earlier(tmp_path: Path, resam
     # the same fitted models (trained on the unchanged log) on both logs: every prediction
     # of a time up to T_CUT, and its inputs, are the same
     graph = _graph()
-    opts = {"train": base, "max_train": 100, "ci_resamples": 0, "horizon": 2}
-    pa_ = predict(base, graph, **opts).traces
-    pb = predict(moved, graph, **opts).traces
+    params = PredictParams(max_train=100, ci_resamples=0, horizon=2)
+    pa_ = predict(base, graph, params, train=base).traces
+    pb = predict(moved, graph, params, train=base).traces
     keys = ["variable", "agent_id", "t", "horizon"]
     methods = ["actual", "causal", "non_causal", "persistence", "constant_velocity"]
     ea, eb = (tr.to_pandas().query(f"t <= {T_CUT}") for tr in (pa_, pb))

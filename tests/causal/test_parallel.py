@@ -11,6 +11,7 @@ import pytest
 
 from hsitool.causal import run_discover
 from hsitool.causal.parallel import mci_target, pc_target
+from hsitool.causal.params import DiscoverParams
 
 
 class RecordingMap:
@@ -37,10 +38,14 @@ def test_split_gives_the_serial_graph_json(
     make_features: Callable[..., Path], tmp_path: Path, test: str, options: dict[str, Any]
 ) -> None:
     features = make_features("moving-obstacles", seed=2, length=150)  # 2 agents: T = 300
-    run_discover(features, tmp_path / "serial", test=test, seed=3, **options)
-    run_discover(features, tmp_path / "builtin", test=test, seed=3, map_fn=map, **options)
+    run_discover(features, tmp_path / "serial", DiscoverParams(test=test, seed=3, **options))
+    run_discover(
+        features, tmp_path / "builtin", DiscoverParams(test=test, seed=3, **options), map_fn=map
+    )
     recorder = RecordingMap()
-    graph = run_discover(features, tmp_path / "rec", test=test, seed=3, map_fn=recorder, **options)
+    graph = run_discover(
+        features, tmp_path / "rec", DiscoverParams(test=test, seed=3, **options), map_fn=recorder
+    )
     serial = (tmp_path / "serial" / "graph.json").read_text()
     assert (tmp_path / "builtin" / "graph.json").read_text() == serial
     assert (tmp_path / "rec" / "graph.json").read_text() == serial
@@ -55,7 +60,11 @@ def test_order_dependent_test_runs_serially() -> None:
     from hsitool.causal import discover
 
     recorder = RecordingMap()
-    graph = discover(simulate_scm("human-goal", seed=0, length=30), test="cmiknn", map_fn=recorder)
+    graph = discover(
+        simulate_scm("human-goal", seed=0, length=30),
+        DiscoverParams(test="cmiknn"),
+        map_fn=recorder,
+    )
     assert recorder.calls == []  # cmiknn's shuffle test draws per test: a split would differ
     assert graph.test == "cmiknn"
 

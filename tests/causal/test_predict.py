@@ -13,6 +13,7 @@ import pytest
 from causal_synth import simulate_scm
 
 from hsitool.causal import AutoLink, CausalGraph, Link, predict, run_predict
+from hsitool.causal.params import PredictParams
 from hsitool.errors import CausalError, OptionError
 
 NAMES = ["theta_g", "d_g", "v"]
@@ -41,7 +42,7 @@ def _trace(result: object, variable: str) -> dict[str, np.ndarray]:
 def test_full_parent_set_gives_identical_predictions_and_no_parents_the_mean() -> None:
     table = simulate_scm("human-goal", seed=0, length=120)
     graph = _graph([("theta_g", "d_g"), ("v", "d_g")], auto=["d_g", "v"])
-    result = predict(table, graph, max_train=150)
+    result = predict(table, graph, PredictParams(max_train=150))
     d = _trace(result, "d_g")
     assert np.array_equal(d["causal"], d["non_causal"])
     assert result.variables["d_g"].same_model
@@ -61,7 +62,7 @@ def test_full_parent_set_gives_identical_predictions_and_no_parents_the_mean() -
 
 def test_metrics_match_the_traces_and_the_mean() -> None:
     table = simulate_scm("human-goal", seed=1, length=120)
-    result = predict(table, _graph([("d_g", "v")], auto=NAMES), max_train=150)
+    result = predict(table, _graph([("d_g", "v")], auto=NAMES), PredictParams(max_train=150))
     for v in NAMES:
         tr = _trace(result, v)
         err = tr["actual"] - tr["causal"]
@@ -78,7 +79,9 @@ def test_split_is_by_time_blocks_spread_over_the_log_and_max_train_caps() -> Non
     from hsitool.causal.split import TEST, blocks_of
 
     table = simulate_scm("human-goal", seed=0, length=400, n_agents=3)
-    result = predict(table, _graph([], auto=NAMES), train_fraction=0.6, max_train=100)
+    result = predict(
+        table, _graph([], auto=NAMES), PredictParams(train_fraction=0.6, max_train=100)
+    )
     s = result.split
     blocks = blocks_of(table, 0.6)
     assert s["blocks"] == blocks.to_dict() and s["n_train_used"] == 100
@@ -99,8 +102,8 @@ def test_split_is_by_time_blocks_spread_over_the_log_and_max_train_caps() -> Non
 def test_horizon_rolls_predictions_forward() -> None:
     table = simulate_scm("human-goal", seed=0, length=120)
     graph = _graph([("theta_g", "d_g"), ("v", "d_g"), ("d_g", "v")], auto=NAMES)
-    one = predict(table, graph, max_train=150)
-    three = predict(table, graph, horizon=3, max_train=150)
+    one = predict(table, graph, PredictParams(max_train=150))
+    three = predict(table, graph, PredictParams(horizon=3, max_train=150))
     # the same origins for every step: each of the 2 series loses its last 2 origins
     assert three.split["n_test"] == one.split["n_test"] - 2 * 2
     # an AR-like process: errors grow with the horizon, for every family
@@ -117,7 +120,7 @@ def test_run_predict_writes_all_artefacts(
     graph = _graph([("theta_g", "d_g"), ("v", "d_g"), ("d_g", "v")], auto=NAMES)
     graph.write(tmp_path / "graph.json")
     out = tmp_path / "pred"
-    run_predict(features, tmp_path / "graph.json", out, max_train=150)
+    run_predict(features, tmp_path / "graph.json", out, PredictParams(max_train=150))
     doc = json.loads((out / "metrics.json").read_text())
     assert set(doc["variables"]) == set(NAMES)
     for v in NAMES:
@@ -137,7 +140,7 @@ def test_run_predict_writes_all_artefacts(
         assert (out / name).read_bytes()[:4] == b"\x89PNG"
     assert json.loads((out / "manifest.json").read_text())["stage"] == "predict"
     # same input and seed -> same metrics
-    run_predict(features, tmp_path / "graph.json", tmp_path / "pred2", max_train=150)
+    run_predict(features, tmp_path / "graph.json", tmp_path / "pred2", PredictParams(max_train=150))
     assert (tmp_path / "pred2" / "metrics.json").read_text() == (out / "metrics.json").read_text()
 
 
@@ -147,7 +150,7 @@ def test_near_zero_mean_is_flagged() -> None:
     table = table.set_column(
         0 + table.column_names.index("theta_g"), "theta_g", [theta - theta.mean()]
     )
-    result = predict(table, _graph([], auto=NAMES), max_train=100)
+    result = predict(table, _graph([], auto=NAMES), PredictParams(max_train=100))
     assert result.variables["theta_g"].near_zero_mean
     assert any(n.startswith("theta_g: mean of the actual values") for n in result.notes)
 
@@ -162,14 +165,18 @@ def test_near_zero_mean_is_flagged() -> None:
 )
 def test_bad_options(kwargs: dict[str, object], message: str) -> None:
     with pytest.raises(OptionError, match=message):
-        predict(simulate_scm("human-goal", seed=0, length=50), _graph([], NAMES), **kwargs)  # type: ignore[arg-type]
+        predict(
+            simulate_scm("human-goal", seed=0, length=50),
+            _graph([], NAMES),
+            PredictParams(**kwargs),
+        )  # type: ignore[arg-type]
 
 
 def test_fast_gp_option() -> None:
     table = simulate_scm("human-goal", seed=0, length=150)
     graph = _graph([("theta_g", "d_g"), ("v", "d_g"), ("d_g", "v")], auto=NAMES)
-    exact = predict(table, graph, max_train=200)
-    fast = predict(table, graph, max_train=200, gp="fast")
+    exact = predict(table, graph, PredictParams(max_train=200))
+    fast = predict(table, graph, PredictParams(max_train=200, gp="fast"))
     assert fast.params["gp"] == "fast"
     assert fast.mean["causal"] == pytest.approx(exact.mean["causal"], rel=0.1)
 
@@ -184,9 +191,9 @@ def test_unusable_agents_left_out_and_counted_strict_stops() -> None:
     d_g[agents == "agent 2"] = np.nan  # never a goal
     table = table.set_column(table.column_names.index("d_g"), "d_g", pa.array(d_g))
     graph = _graph([("d_g", "v")], auto=NAMES)
-    result = predict(table, graph, max_train=150, bootstrap=0)
+    result = predict(table, graph, PredictParams(max_train=150, ci_resamples=0))
     assert result.split["n_skipped_agents"] == 1
     assert result.split["skipped_by_reason"] == {"no_defined_sample": 1}
     assert result.split["n_agents"] == 2
     with pytest.raises(CausalError, match="agent 'agent 2': no sample with all of"):
-        predict(table, graph, max_train=150, bootstrap=0, strict=True)
+        predict(table, graph, PredictParams(max_train=150, ci_resamples=0, strict=True))

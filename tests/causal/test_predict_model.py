@@ -14,6 +14,7 @@ import pytest
 from causal_synth import lag1_graph, simulate_scm
 
 from hsitool.causal import CausalGraph, predict
+from hsitool.causal.params import PredictParams
 
 evaluation_mod = sys.modules["hsitool.causal.evaluation"]  # where the block loop lives
 
@@ -36,7 +37,7 @@ def _walk(n_agents: int = 6, length: int = 150, seed: int = 0) -> pa.Table:
 
 
 def test_gp_on_a_random_walk_is_no_worse_than_persistence() -> None:
-    result = predict(_walk(), _graph(["d_g"]), max_train=300, ci_resamples=100)
+    result = predict(_walk(), _graph(["d_g"]), PredictParams(max_train=300, ci_resamples=100))
     r = result.variables["d_g"]
     assert r.models["causal"]["target"] in ("increment", "persistence")
     assert r.causal["nmae"] <= r.metrics["persistence"]["nmae"] * 1.01
@@ -49,7 +50,7 @@ def test_series_are_cut_where_the_goal_changes() -> None:
     table = _walk(n_agents=2, length=80)
     goal = np.where(np.arange(160) % 80 < 40, "A", "B")
     table = table.append_column("goal_id", pa.array(goal))
-    result = predict(table, _graph(["d_g"]), max_train=100, ci_resamples=0)
+    result = predict(table, _graph(["d_g"]), PredictParams(max_train=100, ci_resamples=0))
     assert result.split["goal_switches"] == 2
     # no traced window crosses a switch: every test origin and the two rows before it have the
     # origin's goal (the rows are cut at switches and at the split's block roles)
@@ -60,9 +61,9 @@ def test_series_are_cut_where_the_goal_changes() -> None:
 def test_results_do_not_depend_on_the_block_size(monkeypatch: pytest.MonkeyPatch) -> None:
     table = simulate_scm("human-goal", seed=3, length=100)
     graph = _graph(["theta_g", "d_g", "v"], [("d_g", "v"), ("theta_g", "d_g")])
-    big = predict(table, graph, max_train=120, horizon=2, ci_resamples=50)
+    big = predict(table, graph, PredictParams(max_train=120, horizon=2, ci_resamples=50))
     monkeypatch.setattr(evaluation_mod, "BLOCK", 7)
-    small = predict(table, graph, max_train=120, horizon=2, ci_resamples=50)
+    small = predict(table, graph, PredictParams(max_train=120, horizon=2, ci_resamples=50))
     # the same numbers up to the order of floating-point summation
     assert _rounded(big.to_dict()) == _rounded(small.to_dict())
     for col in ("actual", "causal", "non_causal", "persistence"):

@@ -13,6 +13,7 @@ from typing import Any
 import pytest
 
 from hsitool.causal import run_discover, run_predict
+from hsitool.features.params import FeatureParams
 
 REAL = Path(__file__).resolve().parents[3] / "shared" / "data" / "real"
 if not REAL.is_dir():
@@ -63,7 +64,9 @@ def test_causal_gp_is_no_worse_than_persistence(tmp_path: Path, name: str) -> No
     if not src.is_file():
         pytest.skip(f"real data absent: {src}")
     convert(src, tmp_path / "log.mcap", fmt="csv", **ingest)
-    compute_features(tmp_path / "log.mcap", tmp_path / "f", goals="auto", **features)
+    compute_features(
+        tmp_path / "log.mcap", tmp_path / "f", FeatureParams(goal_source="auto", **features)
+    )
     run_discover(tmp_path / "f", tmp_path / "g")
     result = run_predict(tmp_path / "f", tmp_path / "g" / "graph.json", tmp_path / "p")
     for v, r in result.variables.items():

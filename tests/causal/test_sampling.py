@@ -13,6 +13,7 @@ from causal_synth import expected_links, links_of, simulate_scm, write_features
 
 from hsitool.causal import discover
 from hsitool.causal.data import build_series
+from hsitool.causal.params import DiscoverParams
 from hsitool.causal.sampling import AUTO_MAX_SAMPLES, auto_max_samples, sample_features
 
 
@@ -76,7 +77,9 @@ def test_no_sample_when_the_log_fits_the_cap(tmp_path: Path) -> None:
 def test_discover_on_a_sample_finds_the_graph_and_records_it(tmp_path: Path) -> None:
     table = simulate_scm("human-goal", seed=1, n_agents=60, length=200)
     folder = write_features(table, tmp_path / "f", "human-goal")
-    graph = discover(folder, test="gpdc-fast", max_samples=4_000, seed=0, resamples=0)
+    graph = discover(
+        folder, DiscoverParams(test="gpdc-fast", max_samples=4_000, seed=0, resamples=0)
+    )
     sample = graph.params["data"]["sample"]
     assert sample["sampled_rows"] <= 4_000 and sample["total_rows"] == 12_000
     assert sample["agents"] == 60  # 80 blocks over 60 agents: every agent, then repeats

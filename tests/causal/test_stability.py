@@ -15,6 +15,7 @@ from hsitool.causal import CausalGraph, discover, run_discover
 from hsitool.causal.data import Series, SeriesSet, block_bootstrap
 from hsitool.causal.discover import _link_assumptions
 from hsitool.causal.parallel import run_pcmci
+from hsitool.causal.params import DiscoverParams
 from hsitool.causal.stability import half_subsample
 from hsitool.errors import OptionError
 
@@ -78,10 +79,7 @@ def test_half_subsamples_select_false_links_at_alpha_unlike_the_bootstrap() -> N
 def test_graph_keeps_links_by_frequency_and_reports_what_it_left_out() -> None:
     graph = discover(
         simulate_scm("human-goal", seed=0, length=300),
-        test="parcorr",
-        resamples=10,
-        min_strength=0.1,
-        require=["theta_g->v"],
+        DiscoverParams(test="parcorr", resamples=10, min_strength=0.1, require=["theta_g->v"]),
     )
     freq = {(x.source, x.target): x.confidence for x in graph.links}
     assert all(freq[e] is not None and freq[e] >= 0.9 for e in expected_links("human-goal"))
@@ -96,8 +94,8 @@ def test_graph_keeps_links_by_frequency_and_reports_what_it_left_out() -> None:
 
 def test_min_strength_leaves_out_significant_but_weak_links() -> None:
     table = simulate_scm("human-goal", seed=0, length=300)
-    plain = discover(table, test="parcorr", resamples=0, min_strength=0.0)
-    strong = discover(table, test="parcorr", resamples=0, min_strength=0.9)
+    plain = discover(table, DiscoverParams(test="parcorr", resamples=0, min_strength=0.0))
+    strong = discover(table, DiscoverParams(test="parcorr", resamples=0, min_strength=0.9))
     assert plain.links and not strong.links
     left = strong.params["selection"]["left_out"]
     assert {(c["source"], c["target"]) for c in left} >= plain.edges()
@@ -108,9 +106,11 @@ def test_former_bootstrap_option_sets_the_resamples(
     make_features: Callable[..., Path], tmp_path: Path
 ) -> None:
     features = make_features("human-goal", seed=1, length=200)
-    graph = run_discover(features, tmp_path / "g", test="parcorr", bootstrap=4)
+    graph = run_discover(features, tmp_path / "g", DiscoverParams(test="parcorr", bootstrap=4))
     assert graph.params["selection"]["resamples"] == 4
     md = (tmp_path / "g" / "graph.md").read_text()
     assert "| frequency |" in md and "4 seeded half-subsamples" in md
     with pytest.raises(OptionError, match="min_frequency"):
-        discover(simulate_scm("human-goal", seed=0), test="parcorr", min_frequency=1.5)
+        discover(
+            simulate_scm("human-goal", seed=0), DiscoverParams(test="parcorr", min_frequency=1.5)
+        )

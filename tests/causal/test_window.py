@@ -16,6 +16,7 @@ import pyarrow.parquet as pq
 import pytest
 from causal_synth import write_features
 
+from hsitool.causal.params import DiscoverParams, WindowParams
 from hsitool.causal.window import (
     degenerate,
     discover_windows,
@@ -26,6 +27,7 @@ from hsitool.causal.window import (
     windows_table,
 )
 from hsitool.errors import CausalError
+from hsitool.features.params import FeatureParams
 
 DT = 0.1
 
@@ -75,7 +77,10 @@ def test_link_switching_on_is_an_event_and_sparse_windows_are_skipped() -> None:
     gap = pc.and_(pc.greater_equal(table["t"], 10.0), pc.less(table["t"], 28.0))
     table = table.filter(pc.invert(gap))  # [0, 30) keeps 12 s of 2 agents: 240 samples
     results = discover_windows(
-        table, window=30.0, step=15.0, test="parcorr", scenario="moving-obstacles", min_samples=400
+        table,
+        WindowParams(window=30.0, step=15.0, min_samples=400),
+        DiscoverParams(test="parcorr"),
+        scenario="moving-obstacles",
     )
     # [90, 120) would end after the last sample (119.9 s)
     assert [r.start for r in results] == [0.0, 15.0, 30.0, 45.0, 60.0, 75.0]
@@ -94,7 +99,10 @@ def test_link_switching_on_is_an_event_and_sparse_windows_are_skipped() -> None:
     assert win.column("n_samples").to_pylist()[:2] == [240, 340]
     # a pure function of the rows: again gives the same table
     again = discover_windows(
-        table, window=30.0, step=15.0, test="parcorr", scenario="moving-obstacles", min_samples=400
+        table,
+        WindowParams(window=30.0, step=15.0, min_samples=400),
+        DiscoverParams(test="parcorr"),
+        scenario="moving-obstacles",
     )
     assert graphs_table(again).to_pandas().equals(graphs.to_pandas())  # NaN == NaN here
 
@@ -102,7 +110,7 @@ def test_link_switching_on_is_an_event_and_sparse_windows_are_skipped() -> None:
 def test_run_discover_windows_writes_outputs(tmp_path: Path) -> None:
     feats = write_features(_switching(length=901), tmp_path / "f", "moving-obstacles")
     graph, results = run_discover_windows(
-        feats, tmp_path / "g", window=30.0, step=30.0, test="parcorr"
+        feats, tmp_path / "g", DiscoverParams(test="parcorr"), WindowParams(window=30.0, step=30.0)
     )
     assert len(results) == 3 and graph.links
     assert pq.read_table(tmp_path / "g" / "graphs.parquet").num_rows > 0
@@ -145,7 +153,9 @@ def test_variable_that_is_a_function_of_another_is_left_out() -> None:
     extra = np.where(t >= 30.0, np.random.default_rng(1).exponential(size=len(t)), 0.0)
     table = table.set_column(5, "risk", pa.array(np.exp(v) + extra))
     assert degenerate(table.filter(pc.less(table["t"], 30.0)), ["d_g", "v", "risk"])["risk"]
-    results = discover_windows(table, window=30.0, step=30.0, test="parcorr")
+    results = discover_windows(
+        table, WindowParams(window=30.0, step=30.0), DiscoverParams(test="parcorr")
+    )
     assert [list(r.left_out) for r in results] == [["risk"], []]
     assert "Spearman" in results[0].left_out["risk"]
     assert not any("risk" in key[:2] for key in results[0].links())
@@ -172,8 +182,10 @@ def test_robot_entering_turns_on_risk_to_v(tmp_path: Path) -> None:
     )
     log = write_mcap(sim, tmp_path / "robot.mcap")
     feats = tmp_path / "features"
-    compute_features(log, feats, scenario="moving-obstacles", rate=5)
-    results = discover_windows(feats, window=90.0, step=45.0, test="gpdc-fast")
+    compute_features(log, feats, FeatureParams(scenario="moving-obstacles", rate=5))
+    results = discover_windows(
+        feats, WindowParams(window=90.0, step=45.0), DiscoverParams(test="gpdc-fast")
+    )
     assert [r.start for r in results] == [0.0, 45.0, 90.0, 135.0, 180.0, 225.0]
     early = [r for r in results if r.end <= 180.0]
     late = [r for r in results if r.start >= 180.0]

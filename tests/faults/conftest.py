@@ -19,6 +19,8 @@ from pathlib import Path
 
 import pytest
 
+from hsitool.causal.params import DiscoverParams
+
 
 @dataclass(frozen=True)
 class Workspace:
@@ -42,7 +44,7 @@ def ws(tmp_path_factory: pytest.TempPathFactory) -> Workspace:
     raw = write_thor_tsv(result, root / "run.tsv")
     log = write_mcap(result, root / "run.mcap")
     compute_features(log, root / "feat")
-    run_discover(root / "feat", root / "graph", test="parcorr")
+    run_discover(root / "feat", root / "graph", DiscoverParams(test="parcorr"))
     return Workspace(root, Path(raw), Path(log), root / "feat", root / "graph")
 
 

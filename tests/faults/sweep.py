@@ -45,6 +45,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from hsitool.causal.params import DiscoverParams, PredictParams
+from hsitool.features.params import FeatureParams
+
 OUTCOMES = ("clean", "silent damage", "traceback", "hang")
 
 
@@ -78,13 +81,17 @@ def make_env(root: Path) -> Env:
     log = Path(write_mcap(result, root / "run.mcap"))
     goals = write_goals_csv(result, goals_csv_path(raw))
     compute_features(log, root / "feat")
-    run_discover(root / "feat", root / "graph", test="parcorr")
-    run_predict(root / "feat", root / "graph" / "graph.json", root / "pred", max_train=50)
+    run_discover(root / "feat", root / "graph", DiscoverParams(test="parcorr"))
+    run_predict(
+        root / "feat", root / "graph" / "graph.json", root / "pred", PredictParams(max_train=50)
+    )
     other = simulate("human-goal", seed=1, n_agents=2, duration=20.0, rate=10.0)
     compute_features(write_mcap(other, root / "other.mcap"), root / "feat_other")
     obst = simulate("moving-obstacles", seed=0, n_agents=2, duration=20.0, rate=10.0)
     compute_features(
-        write_mcap(obst, root / "obst.mcap"), root / "feat_obst", scenario="moving-obstacles"
+        write_mcap(obst, root / "obst.mcap"),
+        root / "feat_obst",
+        FeatureParams(scenario="moving-obstacles"),
     )
     csv = root / "tracks.csv"
     csv.write_text("t,id,x,y\n" + "".join(f"{k / 10},a,{k / 10},0\n" for k in range(50)))
@@ -1002,11 +1009,13 @@ def _consistent(out: Path) -> str | None:
     if feat["inputs"][0]["sha256"] != file_sha256(out / "log.mcap"):
         return "features/ are not of log.mcap"
     from hsitool.causal.params import DiscoverParams
+    from hsitool.params import from_plain
 
     names = {f.name for f in dataclasses.fields(DiscoverParams)}
     params = {k: v for k, v in graph["params"].items() if k in names and v is not None}
     with tempfile.TemporaryDirectory() as tmp:
-        again = run_discover(out / "features", Path(tmp) / "g", **params).to_dict()
+        p = from_plain(DiscoverParams, params)
+        again = run_discover(out / "features", Path(tmp) / "g", p).to_dict()
     if (again["links"], again["autodependency"]) != (graph["links"], graph["autodependency"]):
         return "graph/ is not the graph of features/"
     return None

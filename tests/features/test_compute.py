@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from hsitool.features import compute_features
+from hsitool.features.params import FeatureParams
 from hsitool.sim import simulate, write_goals_csv, write_mcap
 
 
@@ -21,7 +22,7 @@ def sim_log(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
 
 def test_full_coverage_reported(tmp_path: Path, sim_log: tuple[Path, Path]) -> None:
     log, goals = sim_log
-    summary = compute_features(log, tmp_path / "f", goals=goals)
+    summary = compute_features(log, tmp_path / "f", FeatureParams(goal_source=str(goals)))
     assert summary.agents_with_goal == summary.agents == 3
     assert summary.goal_coverage > 0.9 and not summary.low_goal_coverage
     assert "goal coverage" in summary.line() and "LOW" not in summary.line()
@@ -37,7 +38,7 @@ def test_low_coverage_warns_and_points_to_goals_auto(
     far = tmp_path / "far.csv"
     far.write_text("id,x,y,radius\nG_far,500.0,500.0,1.0\n")  # a goal nobody reaches
     with caplog.at_level(logging.WARNING, logger="hsitool"):
-        summary = compute_features(log, tmp_path / "f", goals=far)
+        summary = compute_features(log, tmp_path / "f", FeatureParams(goal_source=str(far)))
     assert summary.goal_samples == 0 and summary.agents_with_goal == 0
     assert summary.low_goal_coverage and "--goal-source auto" in summary.line()
     warned = [r.getMessage() for r in caplog.records if "low goal coverage" in r.getMessage()]

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from hsitool.features import compute_features, load_features
+from hsitool.features.params import FeatureParams
 
 REAL = Path(__file__).resolve().parents[3] / "shared" / "data" / "real"
 if not REAL.is_dir():
@@ -80,7 +81,7 @@ def test_eth_obsmat_end_to_end(tmp_path: Path) -> None:
         goals,
     )
     for scenario in ("human-goal", "moving-obstacles"):
-        s = compute_features(log, tmp_path / scenario, scenario=scenario)
+        s = compute_features(log, tmp_path / scenario, FeatureParams(scenario=scenario))
         df = load_features(tmp_path / scenario).to_pandas()
         assert s.agents > 300 and len(df) > 5000
         _plausible(df, scenario)
@@ -103,7 +104,9 @@ def test_thor_magni_tracklets_with_mined_goals(tmp_path: Path) -> None:
         2.5,
     )
     s = compute_features(
-        log, tmp_path / "f", scenario="moving-obstacles", goals="auto", median_window=3
+        log,
+        tmp_path / "f",
+        FeatureParams(scenario="moving-obstacles", goal_source="auto", median_window=3),
     )
     df = load_features(tmp_path / "f").to_pandas()
     assert s.goals >= 2 and s.agents > 400

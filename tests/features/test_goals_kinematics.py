@@ -21,6 +21,7 @@ from hsitool.features.goals import (
     read_goal_csv,
 )
 from hsitool.features.kinematics import median_filter
+from hsitool.features.params import FeatureParams
 from hsitool.manifest import read_manifest
 
 GOALS = GoalSet(
@@ -106,7 +107,7 @@ def test_straight_and_l_shaped_paths(log_factory, tmp_path: Path) -> None:  # ty
     # C (radius 0.5 m) is entered at t = 9.6 s (d = 0.4 m): current on the entry step, then B
     assert el[np.isclose(el.t, 9.6)].goal_id.item() == "C"
     assert el[np.isclose(el.t, 9.7)].goal_id.item() == "B"
-    compute_features(log, tmp_path / "g", theta_wrap="pi", agents=["l"])
+    compute_features(log, tmp_path / "g", FeatureParams(theta_wrap="pi", agents=["l"]))
     el2 = load_features(tmp_path / "g").to_pandas()
     assert set(el2.agent_id) == {"l"}
     assert el2[(el2.t > 10.5) & (el2.t < 19)].theta_g.to_numpy() == pytest.approx(-0.5 * math.pi)
@@ -117,7 +118,7 @@ def test_speed_median_filter_and_source_velocity(log_factory, tmp_path: Path) ->
     x = t.copy()
     x[50:] += 0.5  # one 0.5 m jump: a single 6 m/s spike in the position differences
     log = log_factory({"a": {"t": t, "x": x, "y": 0 * t}})
-    compute_features(log, tmp_path / "f", median_window=10)
+    compute_features(log, tmp_path / "f", FeatureParams(median_window=10))
     v = load_features(tmp_path / "f").column("v").to_numpy()
     assert v.max() == pytest.approx(1.0)  # the 10-sample median removes the spike
     # the default window spans 0.1 s: one sample at this 10 Hz log, so no filtering
@@ -130,7 +131,7 @@ def test_speed_median_filter_and_source_velocity(log_factory, tmp_path: Path) ->
     )
     compute_features(log2, tmp_path / "h")
     assert load_features(tmp_path / "h").column("v").to_numpy() == pytest.approx(1.3)
-    compute_features(log2, tmp_path / "i", speed_source="positions")
+    compute_features(log2, tmp_path / "i", FeatureParams(speed_source="positions"))
     assert load_features(tmp_path / "i").column("v").to_numpy() == pytest.approx(1.0)
 
 
@@ -168,7 +169,7 @@ def test_auto_goals_found_at_dwell_places(log_factory, tmp_path: Path) -> None: 
             "y": a[1] + s * (b[1] - a[1]) + rng.normal(0, 0.02, len(t)),
         }
     log = log_factory(agents)
-    summary = compute_features(log, tmp_path / "f", goals="auto")
+    summary = compute_features(log, tmp_path / "f", FeatureParams(goal_source="auto"))
     assert summary.goal_source == "auto" and summary.goals >= 2
     df = load_features(tmp_path / "f").to_pandas()
     centres = df.dropna(subset=["goal_x"])[["goal_x", "goal_y"]].drop_duplicates().to_numpy()
@@ -189,8 +190,8 @@ def test_mined_goals_do_not_depend_on_chunk_size(log_factory, tmp_path: Path) ->
             "y": rng.normal(0, 0.03, len(t)),
         }
     log = log_factory(agents)
-    a = compute_features(log, tmp_path / "a", goals="auto", chunk_rows=7)
-    b = compute_features(log, tmp_path / "b", goals="auto", chunk_rows=10**6)
+    a = compute_features(log, tmp_path / "a", FeatureParams(goal_source="auto", chunk_rows=7))
+    b = compute_features(log, tmp_path / "b", FeatureParams(goal_source="auto", chunk_rows=10**6))
     assert a.goals == b.goals >= 2
     ta, tb = load_features(tmp_path / "a"), load_features(tmp_path / "b")
     assert ta.to_pandas().equals(tb.to_pandas())

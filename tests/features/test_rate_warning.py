@@ -9,6 +9,7 @@ import pyarrow as pa
 import pytest
 
 from hsitool.features import compute_features
+from hsitool.features.params import FeatureParams
 from hsitool.ingest.writer import SourceInfo, TrackWriter
 
 
@@ -32,8 +33,8 @@ def test_rate_far_above_the_samples_warns_once(
 ) -> None:
     log = _log(tmp_path / "seq.mcap")
     with caplog.at_level("WARNING", logger="hsitool.features.compute"):
-        compute_features(log, tmp_path / "f5", scenario="human-goal", rate=2.5)
+        compute_features(log, tmp_path / "f5", FeatureParams(scenario="human-goal", rate=2.5))
         assert not [r for r in caplog.records if "--rate" in r.getMessage()]
-        compute_features(log, tmp_path / "f", scenario="human-goal", rate=100.0)
+        compute_features(log, tmp_path / "f", FeatureParams(scenario="human-goal", rate=100.0))
     [line] = [r.getMessage() for r in caplog.records if "--rate" in r.getMessage()]
     assert "--rate 100 Hz on a log sampled every 0.4 s (2.5 Hz): 40x more steps" in line

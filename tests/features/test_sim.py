@@ -8,6 +8,7 @@ import numpy as np
 
 from hsitool import sim
 from hsitool.features import compute_features, load_features
+from hsitool.features.params import FeatureParams
 from hsitool.ingest import SourceInfo, TrackWriter
 
 
@@ -50,10 +51,12 @@ def test_moving_obstacles_vo_matches_and_risk_rises_near_the_robot(tmp_path: Pat
     compute_features(
         log,
         tmp_path / "f",
-        scenario="moving-obstacles",
-        safety_radius=params.get("vo_radius", 0.6),
-        eta0=params.get("eta0", 1.5),
-        speed_source="positions",
+        FeatureParams(
+            scenario="moving-obstacles",
+            safety_radius=params.get("vo_radius", 0.6),
+            eta0=params.get("eta0", 1.5),
+            speed_source="positions",
+        ),
     )
     f, m = _merge(tmp_path / "f", truth)
     # same cone and range: the VO terms agree with the simulator's on nearly every step (the

@@ -24,6 +24,8 @@ from hsitool.features.store import BASE_SCHEMA, REQUIRED_COLUMNS, declared_schem
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/: shared fault helpers
 from ingest.faults import assert_fault, run_main
 
+from hsitool.features.params import FeatureParams
+
 SAMPLE = Path(__file__).resolve().parents[2] / "sample_logs" / "human_goal_thor.mcap"
 
 
@@ -32,7 +34,7 @@ def made(tmp_path_factory: pytest.TempPathFactory) -> Path:
     from hsitool.features import compute_features
 
     out = tmp_path_factory.mktemp("feat") / "feat"
-    compute_features(SAMPLE, out, scenario="human-goal", subsample="static:10")
+    compute_features(SAMPLE, out, FeatureParams(scenario="human-goal", subsample="static:10"))
     return out
 
 

@@ -14,6 +14,7 @@ import pytest
 
 from hsitool.errors import FeaturesError, InputError, OptionError
 from hsitool.features import compute_features, load_features
+from hsitool.features.params import FeatureParams
 from hsitool.features.store import REPORT_NAME
 
 
@@ -51,8 +52,8 @@ def test_chunk_size_does_not_change_the_output(log_factory, tmp_path: Path, scen
         block_seconds=4.0,
         subsample="static:2+entropy-static:40,0.05",
     )
-    one = compute_features(log, tmp_path / "one", chunk_rows=10**7, **kw)
-    tiny = compute_features(log, tmp_path / "tiny", chunk_rows=3, **kw)
+    one = compute_features(log, tmp_path / "one", FeatureParams(chunk_rows=10**7, **kw))  # type: ignore[arg-type]
+    tiny = compute_features(log, tmp_path / "tiny", FeatureParams(chunk_rows=3, **kw))  # type: ignore[arg-type]
     assert one.samples == tiny.samples > 0
     assert digest(tmp_path / "one") == digest(tmp_path / "tiny")  # byte-identical files
     a = load_features(tmp_path / "one").to_pandas()
@@ -66,11 +67,13 @@ def test_segments_split_at_gaps_and_resampling_is_linear(log_factory, tmp_path: 
     t = np.r_[np.arange(0, 5, 0.25), np.arange(8, 10, 0.25)]  # 4 Hz, then a 3 s gap
     x = 2.0 * t
     log = log_factory({"a": {"t": t, "x": x, "y": 0 * t}}, rate=4.0)
-    hold = load_features(compute_features(log, tmp_path / "h", rate=10.0).out_dir).to_pandas()
+    hold = load_features(
+        compute_features(log, tmp_path / "h", FeatureParams(rate=10.0)).out_dir
+    ).to_pandas()
     # the default (hold): the last observation at or before each step, the backward slope
     assert hold.x.to_numpy() == pytest.approx(2.0 * np.floor(hold.t.to_numpy() * 4 + 1e-9) / 4)
     assert hold.vx.to_numpy() == pytest.approx(2.0) and hold.t.min() == pytest.approx(0.3)
-    s = compute_features(log, tmp_path / "f", rate=10.0, resample="interpolate")
+    s = compute_features(log, tmp_path / "f", FeatureParams(rate=10.0, resample="interpolate"))
     df = load_features(tmp_path / "f").to_pandas()
     assert s.rate_hz == 10.0 and sorted(df.segment.unique()) == [0, 1]
     seg0, seg1 = df[df.segment == 0], df[df.segment == 1]
@@ -80,7 +83,9 @@ def test_segments_split_at_gaps_and_resampling_is_linear(log_factory, tmp_path: 
     assert np.diff(seg0.t.to_numpy()) == pytest.approx(0.1)
     assert df.vx.to_numpy() == pytest.approx(2.0)
     # a short max_segment cuts long runs into numbered pieces
-    compute_features(log, tmp_path / "g", rate=10.0, max_segment=20, resample="interpolate")
+    compute_features(
+        log, tmp_path / "g", FeatureParams(rate=10.0, max_segment=20, resample="interpolate")
+    )
     counts = load_features(tmp_path / "g").to_pandas().groupby("segment").size()
     assert counts.max() == 20 and counts.sum() == len(df)
 
@@ -88,7 +93,7 @@ def test_segments_split_at_gaps_and_resampling_is_linear(log_factory, tmp_path: 
 def test_rate_from_the_median_step_when_the_log_has_none(log_factory, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     t = np.round(np.arange(0, 30, 0.04), 6)  # 25 Hz, no frame rate in the metadata
     log = log_factory({"a": {"t": t, "x": t, "y": 0 * t}}, rate=None)
-    s = compute_features(log, tmp_path / "f", rate="log")
+    s = compute_features(log, tmp_path / "f", FeatureParams(rate="log"))
     assert s.rate_hz == pytest.approx(25.0) and s.max_gap_s == pytest.approx(0.5)
     assert s.samples == len(t) - 1 and s.segments == 1  # hold: from the second observation
     auto = compute_features(log, tmp_path / "auto")  # the default: at most 10 Hz
@@ -102,7 +107,9 @@ def test_readable_by_pandas_polars_duckdb_and_manifest(log_factory, tmp_path: Pa
 
     log = log_factory(crowd(1), goals=[("A", 3, 0, 1.0)], rate=None)
     out = tmp_path / "f"
-    s = compute_features(log, out, scenario="moving-obstacles", subsample="entropy-static:50,0.05")
+    s = compute_features(
+        log, out, FeatureParams(scenario="moving-obstacles", subsample="entropy-static:50,0.05")
+    )
     n = s.samples
     assert len(pd.read_parquet(out / "features")) == n
     lf = pl.scan_parquet(str(out / "features" / "**" / "*.parquet"), hive_partitioning=True)
@@ -161,21 +168,23 @@ def test_bad_inputs(log_factory, tmp_path: Path) -> None:  # type: ignore[no-unt
         compute_features(bad, tmp_path / "out")
     log = log_factory(crowd())
     with pytest.raises(FeaturesError, match="nobody"):
-        compute_features(log, tmp_path / "out", agents=["nobody"])
+        compute_features(log, tmp_path / "out", FeatureParams(agents=["nobody"]))
     with pytest.raises(OptionError, match="subsample"):
-        compute_features(log, tmp_path / "out", subsample="entropy-static:10")
+        compute_features(log, tmp_path / "out", FeatureParams(subsample="entropy-static:10"))
     with pytest.raises(OptionError, match="risk"):
-        compute_features(log, tmp_path / "out", risk="nope")
+        compute_features(log, tmp_path / "out", FeatureParams(risk="nope"))
     (tmp_path / "goals.csv").write_text("id,x,y\nA,1,zz\n")
     with pytest.raises(InputError, match=r"goals\.csv:2"):
-        compute_features(log, tmp_path / "out", goals=tmp_path / "goals.csv")
+        compute_features(
+            log, tmp_path / "out", FeatureParams(goal_source=str(tmp_path / "goals.csv"))
+        )
     assert not (tmp_path / "out").exists()  # nothing half-written
 
 
 def test_log_without_samples_still_has_the_schema(log_factory, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     # two observations 10 s apart: both isolated, no sample at all
     log = log_factory({"a": {"t": np.array([0.0, 10.0]), "x": np.zeros(2), "y": np.zeros(2)}})
-    s = compute_features(log, tmp_path / "f", scenario="moving-obstacles")
+    s = compute_features(log, tmp_path / "f", FeatureParams(scenario="moving-obstacles"))
     assert s.samples == 0 and s.isolated_rows == 2
     table = load_features(tmp_path / "f")
     assert table.num_rows == 0 and "risk" in table.column_names

@@ -11,7 +11,7 @@ from scipy.stats import entropy as scipy_entropy
 
 from hsitool.errors import OptionError
 from hsitool.features import compute_features, load_features
-from hsitool.features.params import parse_subsample
+from hsitool.features.params import FeatureParams, parse_subsample
 from hsitool.features.store import REPORT_NAME
 from hsitool.features.subsample import optimal_sampling, row_codes, subsample_segment, windows_for
 
@@ -62,7 +62,7 @@ def test_entropy_rule_matches_fpcmci(seed: int, thr: float) -> None:
 def test_static_mode_is_exact(log_factory, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     t = np.round(np.r_[np.arange(0, 10, 0.1), np.arange(15, 20, 0.1)], 6)  # two segments
     log = log_factory({"a": {"t": t, "x": np.sin(t), "y": np.cos(t)}}, goals=[("G", 0, 0, 0.2)])
-    compute_features(log, tmp_path / "f", subsample="static:7")
+    compute_features(log, tmp_path / "f", FeatureParams(subsample="static:7"))
     df = load_features(tmp_path / "f").to_pandas()
     for _seg, part in df.groupby("segment"):
         pos = np.arange(len(part))
@@ -85,7 +85,7 @@ def test_entropy_modes_end_to_end_respect_the_threshold(log_factory, tmp_path: P
         ("static:10+entropy-dynamic:20,0.05", 0.05),
     ):
         out = tmp_path / spec.replace(":", "_").replace(",", "_").replace("+", "_")
-        s = compute_features(log, out, subsample=spec, median_window=10)
+        s = compute_features(log, out, FeatureParams(subsample=spec, median_window=10))
         rep = load_report(out)
         assert 0 < s.kept < s.samples
         last = rep[rep.step == rep.step.max()]

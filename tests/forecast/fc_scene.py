@@ -9,6 +9,8 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
+from hsitool.causal.params import DiscoverParams
+from hsitool.features.params import FeatureParams
 from hsitool.sim import SimResult, simulate, write_mcap
 
 
@@ -26,8 +28,8 @@ def make_scene(root: Path) -> Scene:
 
     sim = simulate("human-goal", seed=3, n_agents=5, duration=90, rate=2.5)
     log = write_mcap(sim, root / "sim.mcap")
-    compute_features(log, root / "f", rate=2.5)
-    run_discover(root / "f", root / "g", test="parcorr")
+    compute_features(log, root / "f", FeatureParams(rate=2.5))
+    run_discover(root / "f", root / "g", DiscoverParams(test="parcorr"))
     return Scene(sim, log, root / "f", root / "g" / "graph.json")
 
 

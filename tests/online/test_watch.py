@@ -16,6 +16,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pytest
 
+from hsitool.causal.params import DiscoverParams, WindowParams
 from hsitool.causal.window import discover_windows, graphs_table, windows_table
 from hsitool.features import compute_features
 from hsitool.features.params import FeatureParams
@@ -49,7 +50,7 @@ def _params(follow: bool) -> WatchParams:
         poll_s=0.05,
         idle_timeout=60.0,
         features=FeatureParams(scenario="moving-obstacles", rate=RATE),
-        discover={"test": "parcorr"},
+        discover=DiscoverParams(test="parcorr"),
     )
 
 
@@ -101,9 +102,15 @@ def test_follow_growing_log_gives_offline_windows(
     # offline: the finished log, the same feature parameters, discover --window
     feats = tmp_path / "features"
     compute_features(
-        log, feats, scenario="moving-obstacles", rate=RATE, max_segment=result.features.max_segment
+        log,
+        feats,
+        FeatureParams(
+            scenario="moving-obstacles", rate=RATE, max_segment=result.features.max_segment
+        ),
     )
-    offline = discover_windows(feats, window=WINDOW, step=STEP, test="parcorr")
+    offline = discover_windows(
+        feats, WindowParams(window=WINDOW, step=STEP), DiscoverParams(test="parcorr")
+    )
     assert len(offline) == 5  # [0, 40) ... [80, 120); [100, 140) ends after the last sample
     assert windows_table(result.windows).equals(windows_table(offline))
     assert _rows(graphs_table(result.windows)) == _rows(graphs_table(offline))
@@ -281,7 +288,7 @@ def test_rate_estimated_from_uneven_live_chunks_gives_offline_windows(tmp_path: 
                 r.tracks.filter(pc.and_(pc.greater_equal(t, start), pc.less(t, end)))
             )
             writer.flush()
-    discover = {"test": "parcorr", "max_samples": "realtime"}
+    discover = DiscoverParams(test="parcorr", max_samples="realtime")
     params = WatchParams(
         window=WINDOW,
         step=STEP,
@@ -292,9 +299,11 @@ def test_rate_estimated_from_uneven_live_chunks_gives_offline_windows(tmp_path: 
     assert result.features is not None and result.features.rate == rate
     feats = tmp_path / "features"
     compute_features(
-        log, feats, scenario="moving-obstacles", max_segment=result.features.max_segment
+        log,
+        feats,
+        FeatureParams(scenario="moving-obstacles", max_segment=result.features.max_segment),
     )
-    offline = discover_windows(feats, window=WINDOW, step=STEP, **discover)
+    offline = discover_windows(feats, WindowParams(window=WINDOW, step=STEP), discover)
     assert len(offline) == 3
     assert windows_table(result.windows).equals(windows_table(offline))
     assert _rows(graphs_table(result.windows)) == _rows(graphs_table(offline))

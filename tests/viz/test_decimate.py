@@ -12,6 +12,7 @@ from viz_support import path, read_rrd
 
 from hsitool.viz import write_recording
 from hsitool.viz.decimate import FrameDecimator, top_feature_agents
+from hsitool.viz.params import VizParams
 from hsitool.viz.recording import info_markdown, load_inputs
 
 
@@ -24,9 +25,8 @@ def test_every_kth_time_step_and_capped_series(bundle: Bundle, tmp_path: Path) -
     out = write_recording(
         bundle.log,
         tmp_path / "dec.rrd",
+        VizParams(max_track_rows=rows // 3, max_series_agents=1),
         features=bundle.features,
-        max_track_rows=rows // 3,
-        max_series_agents=1,
     )
     full = write_recording(bundle.log, tmp_path / "full.rrd", features=bundle.features)
     dec, ref = read_rrd(out), read_rrd(full)
@@ -39,7 +39,9 @@ def test_every_kth_time_step_and_capped_series(bundle: Bundle, tmp_path: Path) -
     ref_series = {e.split("/")[2] for e in ref if e.startswith("/series/")}
     assert len(series) == 1 and len(ref_series) == 3
     inputs = load_inputs(
-        bundle.log, features=bundle.features, max_track_rows=rows // 3, max_series_agents=1
+        bundle.log,
+        VizParams(max_track_rows=rows // 3, max_series_agents=1),
+        features=bundle.features,
     )
     assert inputs.decimation.track_step == 4
     text = info_markdown(inputs, _summary())
@@ -68,7 +70,7 @@ def test_no_cap_on_small_logs_or_windows(bundle: Bundle) -> None:
     inputs = load_inputs(bundle.log, features=bundle.features)
     assert inputs.decimation.track_step == 1 and not inputs.decimation.lines()
     windowed = load_inputs(
-        bundle.log, features=bundle.features, start=0.0, end=5.0, max_track_rows=10
+        bundle.log, VizParams(start=0.0, end=5.0, max_track_rows=10), features=bundle.features
     )
     assert windowed.decimation.track_step == 1  # a window is recorded at the full rate
     top, n = top_feature_agents(bundle.features, ("theta_g", "d_g", "v", "risk"), 2)

@@ -29,9 +29,16 @@ def _content(rrd: Path) -> list[tuple[str, bool, str]]:
 
 
 def test_two_runs_give_the_same_recording_content(bundle: Bundle, tmp_path: Path) -> None:
-    paths = dict(features=bundle.features, graph=bundle.graph, predictions=bundle.predictions)
-    a = write_recording(bundle.log, tmp_path / "a.rrd", **paths)
-    b = write_recording(bundle.log, tmp_path / "b.rrd", **paths)
+    a, b = (
+        write_recording(
+            bundle.log,
+            tmp_path / name,
+            features=bundle.features,
+            graph=bundle.graph,
+            predictions=bundle.predictions,
+        )
+        for name in ("a.rrd", "b.rrd")
+    )
     first, second = _content(a), _content(b)
     assert len(first) > 10
     assert first == second

@@ -15,6 +15,7 @@ from viz_support import blueprint_views, path, positions, read_rrd, scalars
 
 from hsitool.errors import InputError, OptionError
 from hsitool.viz import entity, write_recording
+from hsitool.viz.params import VizParams
 
 
 @pytest.fixture(scope="module")
@@ -208,11 +209,11 @@ def test_default_blueprint_in_the_file(full: tuple[Path, dict]) -> None:
 def test_views_only_for_variables_with_data(bundle: Bundle, tmp_path: Path) -> None:
     from hsitool.viz import load_inputs
 
-    lay = load_inputs(bundle.log, features=bundle.features, agents=["robot/1"]).layout
+    lay = load_inputs(bundle.log, VizParams(agents=["robot/1"]), features=bundle.features).layout
     assert lay.series_vars == ["v"]  # the robot has no goal (theta_g, d_g) and no risk
     views = blueprint_views(
         write_recording(
-            bundle.log, tmp_path / "r.rrd", features=bundle.features, agents=["robot/1"]
+            bundle.log, tmp_path / "r.rrd", VizParams(agents=["robot/1"]), features=bundle.features
         )
     )
     assert set(views) == {"World", "v [m/s], 1 agent"}
@@ -246,8 +247,8 @@ def test_footer_is_what_the_reader_checks(tmp_path: Path) -> None:
 
 
 def test_chunk_size_does_not_change_the_data(bundle: Bundle, tmp_path: Path) -> None:
-    a = write_recording(bundle.log, tmp_path / "a.rrd", batch_rows=7)
-    b = write_recording(bundle.log, tmp_path / "b.rrd", batch_rows=1_000_000)
+    a = write_recording(bundle.log, tmp_path / "a.rrd", VizParams(batch_rows=7))
+    b = write_recording(bundle.log, tmp_path / "b.rrd", VizParams(batch_rows=1_000_000))
     ea, eb = read_rrd(a), read_rrd(b)
     assert set(ea) == set(eb)
     for aid in AGENTS:
@@ -265,11 +266,9 @@ def test_agents_and_time_span_limit_the_recording(bundle: Bundle, tmp_path: Path
     out = write_recording(
         bundle.log,
         tmp_path / "sel.rrd",
+        VizParams(agents=["thor/helmet 2", "robot/1"], start=5.0, end=15.0),
         features=bundle.features,
         predictions=bundle.predictions,
-        agents=["thor/helmet 2", "robot/1"],
-        start=5.0,
-        end=15.0,
     )
     ents = read_rrd(out)
     assert path("world", "agents", "p:7") not in ents
@@ -299,13 +298,13 @@ def test_epoch_clock_gives_a_timestamp_timeline(bundle: Bundle, tmp_path: Path) 
 
 def test_bad_inputs_raise_one_clear_error(bundle: Bundle, tmp_path: Path) -> None:
     with pytest.raises(InputError, match="no agents"):
-        write_recording(bundle.log, tmp_path / "x.rrd", agents=["nobody"])
+        write_recording(bundle.log, tmp_path / "x.rrd", VizParams(agents=["nobody"]))
     bad = tmp_path / "graph.json"
     bad.write_text("{not json")
     with pytest.raises(InputError, match=r"graph\.json"):
         write_recording(bundle.log, tmp_path / "x.rrd", graph=bad)
     with pytest.raises(OptionError, match="end"):  # options have their own error class
-        write_recording(bundle.log, tmp_path / "x.rrd", start=5.0, end=2.0)
+        write_recording(bundle.log, tmp_path / "x.rrd", VizParams(start=5.0, end=2.0))
     with pytest.raises(InputError):
         write_recording(tmp_path / "missing.mcap", tmp_path / "x.rrd")
     assert list(tmp_path.glob("*.rrd*")) == []

@@ -11,6 +11,8 @@ import pyarrow.parquet as pq
 import pytest
 from viz_support import path, read_rrd, scalars
 
+from hsitool.causal.params import DiscoverParams, PredictParams
+from hsitool.features.params import FeatureParams
 from hsitool.viz import write_recording
 
 
@@ -27,10 +29,15 @@ def stages(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     ) as w:
         for batch in res.tracks.to_batches(max_chunksize=4096):
             w.write_batch(batch)
-    features.compute_features(log, root / "features", scenario="moving-obstacles")
-    causal.run_discover(root / "features", root / "graph", test="parcorr", skip_bad_agents=True)
+    features.compute_features(log, root / "features", FeatureParams(scenario="moving-obstacles"))
+    causal.run_discover(
+        root / "features", root / "graph", DiscoverParams(test="parcorr", strict=not (True))
+    )
     causal.run_predict(
-        root / "features", root / "graph" / "graph.json", root / "pred", max_train=100
+        root / "features",
+        root / "graph" / "graph.json",
+        root / "pred",
+        PredictParams(max_train=100),
     )
     return {
         "log": log,

@@ -10,6 +10,7 @@ import pyarrow.compute as pc
 import pytest
 from viz_support import path, read_rrd
 
+from hsitool.features.params import FeatureParams
 from hsitool.viz import write_recording
 
 REAL = Path(__file__).resolve().parents[3] / "shared" / "data" / "real"
@@ -53,7 +54,7 @@ def test_eth_recording(tmp_path: Path) -> None:
         log, SourceInfo("eth", "obsmat.txt", "test", frame_rate_hz=2.5), goals=goals
     ) as w:
         w.write_batch(tracks)
-    compute_features(log, tmp_path / "features", scenario="moving-obstacles")
+    compute_features(log, tmp_path / "features", FeatureParams(scenario="moving-obstacles"))
     out = write_recording(log, tmp_path / "eth.rrd", features=tmp_path / "features")
     ents = read_rrd(out)
     ids = set(tracks.column("agent_id").to_pylist())

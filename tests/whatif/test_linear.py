@@ -11,6 +11,7 @@ import pytest
 from hsitool.causal.graph import AutoLink, CausalGraph, Link
 from hsitool.whatif import WhatIfResult, effects, whatif
 from hsitool.whatif.data import load_rollout_data, make_runs
+from hsitool.whatif.params import WhatIfParams
 
 #: a(t) = 0.5 a(t-1) + e;  b(t) = 0.6 b(t-1) + 0.8 a(t-1) + e;  c(t) = 0.5 c(t-1) + e
 A_AUTO, B_AUTO, A_TO_B, C_AUTO = 0.5, 0.6, 0.8, 0.5
@@ -58,13 +59,17 @@ def table() -> pa.Table:
 
 @pytest.fixture(scope="module")
 def result(table: pa.Table) -> WhatIfResult:
-    return whatif(table, true_graph(), do=(f"a={DOSE}",), horizon=HORIZON * 0.2, max_train=500)
+    return whatif(
+        table, true_graph(), WhatIfParams(do=(f"a={DOSE}",), horizon=HORIZON * 0.2, max_train=500)
+    )
 
 
 @pytest.fixture(scope="module")
 def small() -> tuple[pa.Table, WhatIfResult]:
     table = linear_table(T=80)
-    return table, whatif(table, true_graph(), do=(f"a={DOSE}",), horizon=HORIZON * 0.2)
+    return table, whatif(
+        table, true_graph(), WhatIfParams(do=(f"a={DOSE}",), horizon=HORIZON * 0.2)
+    )
 
 
 def test_factual_run_reproduces_the_data(small: tuple[pa.Table, WhatIfResult]) -> None:
@@ -152,11 +157,9 @@ def test_interventional_mean_shares_the_draws(small: tuple[pa.Table, WhatIfResul
     res = whatif(
         table,
         true_graph(),
-        do=(f"a={DOSE}",),
-        horizon=HORIZON * 0.2,
-        mode="interventional",
-        samples=3,
-        seed=4,
+        WhatIfParams(
+            do=(f"a={DOSE}",), horizon=HORIZON * 0.2, mode="interventional", samples=3, seed=4
+        ),
     )
     runs = counterfactual.factual.shape[0]
     assert res.factual.shape[0] == 3 * runs

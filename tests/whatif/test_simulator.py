@@ -14,9 +14,11 @@ import numpy as np
 import pytest
 
 from hsitool.causal.graph import AutoLink, CausalGraph, Link
+from hsitool.features.params import FeatureParams
 from hsitool.sim import simulate, write_mcap
 from hsitool.sim.model import WalkParams
 from hsitool.whatif import effects, whatif
+from hsitool.whatif.params import WhatIfParams
 
 SEED = 1
 
@@ -50,9 +52,7 @@ def test_robot_speed_effect_on_person_speed(tmp_path: Path) -> None:
     compute_features(
         tmp_path / "sim.mcap",
         tmp_path / "features",
-        scenario="moving-obstacles",
-        rate=5,
-        median_window=1,
+        FeatureParams(scenario="moving-obstacles", rate=5, median_window=1),
     )
     truth = sim.truth
     graph = CausalGraph(
@@ -64,7 +64,7 @@ def test_robot_speed_effect_on_person_speed(tmp_path: Path) -> None:
         links=[Link(a, b, 1, 0.1, 0.0) for a, b in truth["links"]],
         autodependency={v: AutoLink(1, 0.5, 0.0) for v in truth["variables"]},
     )
-    res = whatif(tmp_path / "features", graph, do=("robot.speed*=0.5",), horizon=0)
+    res = whatif(tmp_path / "features", graph, WhatIfParams(do=("robot.speed*=0.5",), horizon=0))
     ours = next(e for e in effects(res, resamples=1000) if e.variable == "v" and e.lead == 0)
     d = ours.difference
     print(

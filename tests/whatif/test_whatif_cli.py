@@ -11,6 +11,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from hsitool.causal.graph import AutoLink, CausalGraph, Link
+from hsitool.features.params import FeatureParams
 from hsitool.sim import simulate, write_mcap
 
 
@@ -21,7 +22,9 @@ def small_scene(folder: Path) -> tuple[Path, Path, Path]:
     sim = simulate("moving-obstacles", seed=2, n_agents=3, duration=40, rate=5)
     log = write_mcap(sim, folder / "log.mcap")
     feats = folder / "features"
-    compute_features(log, feats, scenario="moving-obstacles", rate=5, median_window=1)
+    compute_features(
+        log, feats, FeatureParams(scenario="moving-obstacles", rate=5, median_window=1)
+    )
     graph = CausalGraph(
         variables=["d_g", "v", "risk"],
         tau_min=1,
