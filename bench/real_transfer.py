@@ -139,7 +139,7 @@ def _magni_part(out: Path, side: str) -> Path:
 
 def features(work: Path, name: str) -> Path:
     """The features folder of a set (built once)."""
-    from hsitool.features import compute_features
+    from hsitool.features import FeatureParams, compute_features
     from hsitool.ingest import convert
 
     src, ingest, feat = SETS[name]
@@ -168,7 +168,7 @@ def features(work: Path, name: str) -> Path:
             src = _magni_part(folder, str(src).split(":")[1])
         fmt = "thor" if str(src).endswith(".tsv") else "csv"
         convert(Path(src), log_path, fmt=fmt, **ingest)
-    compute_features(log_path, fdir, **{"goals": "auto", **feat})
+    compute_features(log_path, fdir, FeatureParams(**{"goal_source": "auto", **feat}))
     return fdir
 
 

@@ -129,12 +129,14 @@ def write_parquet(
     *,
     compression: str = "snappy",
     use_dictionary: bool | Sequence[str] = True,
+    write_statistics: bool | Sequence[str] = True,
     row_group_size: int | None = None,
     store_schema: bool = True,
 ) -> None:
     """``pyarrow.parquet.write_table`` with page checksums that keeps the table's key-value
     metadata (the run id) when ``store_schema=False`` (write_table drops it then); the other
-    arguments are pyarrow's (``compression``, ``use_dictionary``, ``row_group_size``)."""
+    arguments are pyarrow's (``compression``, ``use_dictionary``, ``write_statistics``,
+    ``row_group_size``)."""
     import pyarrow.parquet as pq
 
     meta = table.schema.metadata
@@ -143,6 +145,7 @@ def write_parquet(
         table.schema,
         compression=compression,
         use_dictionary=use_dictionary,
+        write_statistics=write_statistics,
         store_schema=store_schema,
         **PARQUET_CHECKSUMS,
     ) as writer:

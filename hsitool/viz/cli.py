@@ -104,6 +104,7 @@ def viz(
     from hsitool.outputs import file_output, guard
     from hsitool.viz.recording import (
         RecordingInputs,
+        RecordingSources,
         check_span,
         check_time,
         load_inputs,
@@ -127,31 +128,19 @@ def viz(
         outs.append(file_output(screenshot, "png"))
     guard(outs, sources, force=force)
     url = connect_url(connect) if connect else None
+    paths: RecordingSources = {  # a TypedDict: mypy checks both calls' keywords
+        "features": features,
+        "graph": graph,
+        "predictions": predictions,
+        "whatif": whatif,
+        "forecasts": forecasts,
+    }
 
     def load() -> RecordingInputs:
-        return load_inputs(
-            log_path,
-            params,
-            features=features,
-            graph=graph,
-            predictions=predictions,
-            whatif=whatif,
-            forecasts=forecasts,
-        )
+        return load_inputs(log_path, params, **paths)
 
     if out is not None:
-        saved = write_recording(
-            log_path,
-            out,
-            params,
-            features=features,
-            graph=graph,
-            predictions=predictions,
-            whatif=whatif,
-            forecasts=forecasts,
-            connect=url,
-            force=force,
-        )
+        saved = write_recording(log_path, out, params, connect=url, force=force, **paths)
         typer.echo(f"wrote {saved}")
         if screenshot is not None:
             from hsitool.viz.screenshot import screenshot as take

@@ -49,7 +49,7 @@ def test_resume_redoes_tampered_logs_and_skips_intact_ones(tmp_path: Path, sched
     by = again.by_name()
     assert [by[f"walk_{s}"].status for s in (0, 1, 2)] == ["ok", "ok", "skipped"]
     assert "features/" in (by["walk_0"].redone or "") and "changed" in (by["walk_0"].redone or "")
-    assert "discover/graph.json changed" in (by["walk_1"].redone or "")
+    assert "graph/graph.json changed" in (by["walk_1"].redone or "")
     assert by["walk_2"].redone is None
     assert (out / "walk_2" / "manifest.json").stat().st_mtime_ns == intact
     # the redone logs are whole again: the same features and graph as the first run
@@ -62,5 +62,17 @@ def test_resume_redoes_tampered_logs_and_skips_intact_ones(tmp_path: Path, sched
         "walk_2": False,
     }
 
+    # a folder of an earlier batch (graph in discover/, options as given) is read and redone
+    old = out / "walk_2"
+    (old / "graph").rename(old / "discover")
+    manifest = json.loads((old / "manifest.json").read_text())
+    del manifest["params"]["run"]
+    manifest["params"]["options"] = OPTIONS
+    (old / "manifest.json").write_text(json.dumps(manifest))
     third = _run(logs, out, scheduler)
-    assert [r.status for r in third.logs] == ["skipped"] * 3
+    assert [r.status for r in third.logs] == ["skipped", "skipped", "ok"]
+    assert "discover/ is now graph/" in (third.by_name()["walk_2"].redone or "")
+    assert (old / "graph" / "graph.json").is_file() and not (old / "discover").exists()
+
+    fourth = _run(logs, out, scheduler)
+    assert [r.status for r in fourth.logs] == ["skipped"] * 3
