@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 from mcap.opcode import Opcode
 
-from hsitool.errors import InputError
+from hsitool.errors import InputError, not_a_file
 
 if TYPE_CHECKING:
     from hsitool.ingest.mcapwalk import FileWalker, Record
@@ -134,10 +134,8 @@ def recover(src: str | Path, out: str | Path, *, force: bool = False) -> Recover
     from hsitool.outputs import file_output, guard
 
     src, out = Path(src), Path(out)
-    if src.is_dir():
-        raise InputError(src, "is a folder, not an MCAP file")
-    if not src.is_file():
-        raise InputError(src, "no such file")
+    if not src.is_file():  # a folder, a FIFO or device, a broken link, nothing: said as such
+        raise not_a_file(src, "file")
     if out.exists() and out.resolve() == src.resolve():
         raise InputError(out, "the output would overwrite the broken input; choose another -o")
     guard([file_output(out, "mcap")], [src], force=force)

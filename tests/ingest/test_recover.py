@@ -153,3 +153,18 @@ def test_help_has_example(capsys) -> None:
     code, out, _err = run_main(capsys, "recover", "--help")
     assert code == 0
     assert "Example: hsitool recover" in out and "--out" in out
+
+
+def test_not_a_regular_file_is_named_as_such(tmp_path: Path) -> None:
+    """A FIFO is said to be one (it was "no such file") and never opened (it would block), in
+    the readers' words."""
+    import os
+
+    fifo = tmp_path / "pipe.mcap"
+    os.mkfifo(fifo)
+    with pytest.raises(InputError, match=r"is a FIFO \(named pipe\), not a regular file"):
+        recover(fifo, tmp_path / "o.mcap")
+    with pytest.raises(InputError, match="is a folder, not a file"):
+        recover(tmp_path, tmp_path / "o.mcap")
+    with pytest.raises(InputError, match="no such file"):
+        recover(tmp_path / "missing.mcap", tmp_path / "o.mcap")
