@@ -15,7 +15,7 @@ import logging
 import os
 import time
 import uuid
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -212,6 +212,17 @@ def _execute(
         raise
 
 
+def _or_warning(what: str, call: Callable[[], Any]) -> Any:
+    """``call()``, or None with a warning naming ``what`` when it raises (the logs are done:
+    what follows them must not lose the summary)."""
+    try:
+        return call()
+    except Exception as err:
+        text = str(err) if isinstance(err, HsiError) else f"{type(err).__name__}: {err}"
+        log.warning("%s failed: %s", what, text)
+        return None
+
+
 def _pool(client: Client, out: Path, results: Sequence[LogResult]) -> str | None:
     names = [
         r.name
@@ -220,34 +231,29 @@ def _pool(client: Client, out: Path, results: Sequence[LogResult]) -> str | None
     ]
     if not names:
         return None
-    try:
-        pooled: Path = client.submit(pool_features, out, names, pure=False).result()
-    except Exception as err:
-        text = str(err) if isinstance(err, HsiError) else f"{type(err).__name__}: {err}"
-        log.warning("features not pooled: %s", text)
-        return None
-    return str(pooled)
+    pooled = _or_warning(
+        "pooling the features",
+        lambda: client.submit(pool_features, out, names, pure=False).result(),
+    )
+    return None if pooled is None else str(pooled)
 
 
 def _discover_pooled(client: Client, out: Path, params: DiscoverParams) -> str | None:
     # here, not as one task: its independence tests are the tasks (one per target and step)
-    try:
-        graph = discover_pooled_task(out, params, map_fn=pinned_map(client))
-    except Exception as err:
-        text = str(err) if isinstance(err, HsiError) else f"{type(err).__name__}: {err}"
-        log.warning("pooled discovery failed: %s", text)
-        return None
-    return str(graph)
+    graph = _or_warning(
+        "pooled discovery", lambda: discover_pooled_task(out, params, map_fn=pinned_map(client))
+    )
+    return None if graph is None else str(graph)
 
 
 def _leave_one_out(client: Client, out: Path, params: PredictParams) -> str | None:
     from .transfer import leave_one_log_out
 
-    try:
-        dest: Path = client.submit(leave_one_log_out, out, params, pure=False).result()
-    except Exception as err:
-        text = str(err) if isinstance(err, HsiError) else f"{type(err).__name__}: {err}"
-        log.warning("leave-one-log-out prediction failed: %s", text)
+    dest = _or_warning(
+        "leave-one-log-out prediction",
+        lambda: client.submit(leave_one_log_out, out, params, pure=False).result(),
+    )
+    if dest is None:
         return None
     log.info("leave-one-log-out prediction: %s", dest / "summary.md")
     return str(dest)
