@@ -14,14 +14,8 @@ from hsitool.ingest import read_metadata, read_tracks
 from hsitool.ingest.common import ConvertContext, namespaced_ids
 from hsitool.ingest.params import CsvIngest
 from hsitool.ingest.textio import Block
-from hsitool.ingest.textloop import (
-    Layout,
-    NotInTimeOrder,
-    Order,
-    RowPolicy,
-    TextAdapter,
-    convert_text,
-)
+from hsitool.ingest.textloop import Layout, NotInTimeOrder, Order, RowPolicy, TextAdapter
+from hsitool.ingest.textloop import convert_text as run_loop
 from hsitool.ingest.writer import SourceInfo
 
 _NAMES = ("t", "id", "x", "y")
@@ -74,7 +68,7 @@ def _convert(tmp_path: Path, lines: list[str], params: CsvIngest, order: Order =
     src = tmp_path / "f.csv"
     src.write_text("\n".join(lines) + "\n")
     out = tmp_path / f"o{params.block_bytes}.mcap"
-    return convert_text(src, out, ConvertContext(), params, _Plain(order)), out
+    return run_loop(src, out, ConvertContext(), params, _Plain(order)), out
 
 
 @pytest.mark.parametrize("block_bytes", [1024, 16 << 20])
