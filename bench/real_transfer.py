@@ -82,11 +82,15 @@ SETS: dict[str, tuple[str | Path, dict[str, Any], dict[str, Any]]] = {
     "magni_hri": ("magni:hri", {**_MAGNI, "run": "sc5-hri"}, {"median_window": 3}),
     "qualisys": (REAL / "qualisys" / "Measurement1.tsv", {}, {}),
     # the simulator's own goals (mined ones would include the robot's patrol ends)
-    "sim_robot": ("sim:0:0", {}, {"scenario": "moving-obstacles", "rate": 5.0, "goals": "log"}),
+    "sim_robot": (
+        "sim:0:0",
+        {},
+        {"scenario": "moving-obstacles", "rate": 5.0, "goal_source": "log"},
+    ),
     "sim_no_robot": (
         "sim:1:never",
         {},
-        {"scenario": "moving-obstacles", "rate": 5.0, "goals": "log"},
+        {"scenario": "moving-obstacles", "rate": 5.0, "goal_source": "log"},
     ),
 }
 IN_DOMAIN = ["seq_eth", "seq_hotel", "zara01", "thor_magni_sc5", "qualisys", "sim_robot"]
