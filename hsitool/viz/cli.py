@@ -6,7 +6,7 @@ import logging
 import re
 import time
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, TypedDict
 
 import typer
 
@@ -16,6 +16,18 @@ from hsitool.params import OutputOptions
 from hsitool.viz.params import VizParams
 
 __all__ = ["connect_url", "register"]
+
+
+class RecordingSources(TypedDict, total=False):
+    """The optional inputs of a recording by the keyword names of ``load_inputs`` and
+    ``write_recording`` (spelled once for both calls; mypy checks the keywords)."""
+
+    features: Path | None
+    graph: Path | None
+    predictions: Path | None
+    whatif: Path | None
+    forecasts: Path | None
+
 
 log = logging.getLogger(__name__)
 
@@ -104,7 +116,6 @@ def viz(
     from hsitool.outputs import file_output, guard
     from hsitool.viz.recording import (
         RecordingInputs,
-        RecordingSources,
         check_span,
         check_time,
         load_inputs,

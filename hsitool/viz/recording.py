@@ -14,7 +14,7 @@ import logging
 import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, TypedDict
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pyarrow as pa
@@ -45,7 +45,6 @@ if TYPE_CHECKING:
 __all__ = [
     "APPLICATION_ID",
     "RecordingInputs",
-    "RecordingSources",
     "RecordingSummary",
     "info_markdown",
     "load_inputs",
@@ -164,17 +163,6 @@ def check_span(start: float | None, end: float | None) -> None:
     check_time("--end", end)
     if start is not None and end is not None and end <= start:
         raise VizError(f"--end ({end}) must be after --start ({start})")
-
-
-class RecordingSources(TypedDict, total=False):
-    """The optional inputs of a recording, by the keyword names of :func:`load_inputs` and
-    :func:`write_recording` (a caller passing the same ones to both spells them once)."""
-
-    features: str | Path | None
-    graph: str | Path | None
-    predictions: str | Path | None
-    whatif: str | Path | None
-    forecasts: str | Path | None
 
 
 def load_inputs(
