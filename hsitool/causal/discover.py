@@ -31,7 +31,7 @@ from hsitool.causal.graph import AutoLink, CausalGraph, Link
 from hsitool.causal.parallel import MapFn, run_pcmci
 from hsitool.causal.params import DiscoverParams
 from hsitool.causal.sampling import SampledTable, sample_features
-from hsitool.causal.stability import DEFAULT_FRACTION, half_subsample, selection_frequency
+from hsitool.causal.stability import half_subsample, rerun_seeds, selection_frequency
 from hsitool.errors import CausalError, OptionError
 from hsitool.params import to_plain
 from hsitool.threads import pinned
@@ -154,27 +154,38 @@ def discover(
         series.n_samples,
         ", ".join(names),
     )
-    found, val, pval = run_pcmci(
-        [s.values for s in series.series],
-        names,
-        seed=p.seed,
-        assumptions=assumptions,
-        map_fn=map_fn,
-        **run,
-    )
     frequency = None
+    reruns = p.n_resamples > 0 and p.resample_fraction >= 1.0
+    if not reruns:
+        found, val, pval = run_pcmci(
+            [s.values for s in series.series],
+            names,
+            seed=p.seed,
+            assumptions=assumptions,
+            map_fn=map_fn,
+            **run,
+        )
     if p.n_resamples:
         draw = _resampler(data, p, names, scenario, min_length, series, sample is not None)
-        frequency = selection_frequency(
+        seeds = (
+            rerun_seeds(p.seed, p.n_resamples)
+            if reruns
+            else [p.seed + b + 1 for b in range(p.n_resamples)]
+        )
+        chosen = selection_frequency(
             draw,
             names,
-            p.n_resamples,
-            seed=p.seed,
+            seeds,
             min_strength=p.min_strength,
             run=run,
             assumptions=assumptions,
             map_fn=map_fn,
+            label="reruns" if reruns else "subsamples",
         )
+        frequency = chosen.frequency
+        if reruns:  # no separate whole-data run: the reruns' medians are the figures
+            val, pval = chosen.strength, chosen.p_value
+            found = np.asarray(pval < p.alpha)
     keep = _kept(found, val, frequency, p)
     params_doc: dict[str, Any] = {  # the parameters as given, then what they resolved to
         **to_plain(p),
@@ -244,17 +255,19 @@ def _resampler(
     series: SeriesSet,
     capped: bool,
 ) -> Callable[[int], list[np.ndarray]]:
-    """``draw(b)``: the datasets of resample ``b`` (half of the blocks, no repeated row).
+    """``draw(b)``: the datasets of resample ``b``: all of them (reruns, ``resample_fraction``
+    1) or that share of the blocks, no repeated row (subsamples).
 
-    Under the sample cap of a features folder every resample halves a fresh stratified sample
-    (seeded by ``seed`` and ``b``), so the frequencies also cover the variation between samples
-    that one seed's sample hides.
+    Under the sample cap of a features folder every resample (but a rerun's first) draws a
+    fresh stratified sample (seeded by ``seed`` and ``b``), so the frequencies also cover the
+    variation between samples that one seed's sample hides.
     """
 
     def draw(b: int) -> list[np.ndarray]:
         rng = np.random.default_rng([p.seed, b, 22])
         source = series
-        if capped:
+        rerun = p.resample_fraction >= 1.0
+        if capped and not (rerun and b == 0):  # a rerun's first resample is the seed's sample
             fresh = _sample(
                 data, names, scenario, p.agents, p.only_kept, p.sample_cap, p.seed * 7919 + b + 1
             )
@@ -273,7 +286,11 @@ def _resampler(
                         strict=False,
                         warn=False,
                     )
-        return half_subsample(source, rng, block=p.block_length, min_length=min_length)
+        if rerun:
+            return [x.values for x in source.series]
+        return half_subsample(
+            source, rng, block=p.block_length, min_length=min_length, fraction=p.resample_fraction
+        )
 
     return draw
 
@@ -337,9 +354,15 @@ def _selection_doc(
                     }
                 )
     return {
-        "method": "stability-selection" if frequency is not None else "single-run",
+        "method": (
+            "single-run"
+            if frequency is None
+            else "seeded-reruns"
+            if p.resample_fraction >= 1.0
+            else "stability-selection"
+        ),
         "resamples": p.n_resamples,
-        "fraction": DEFAULT_FRACTION,
+        "fraction": p.resample_fraction,
         "block": p.block_length,
         "min_frequency": p.min_frequency,
         "min_strength": p.min_strength,

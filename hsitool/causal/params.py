@@ -33,13 +33,17 @@ MAX_RESAMPLES = 10_000
 #: the most interval resamples over agents (each one a mean of a few numbers)
 MAX_CI_RESAMPLES = 1_000_000
 
-#: stability resamples by default: none (one run decides). Measured on the simulator's
-#: human-goal log (60 s, 10 Hz, its 4 true links found by one run): 10 half-subsamples kept 1
-#: of the 4, and a strength floor of 0.1 kept none (docs/causal.md, "Stable links"); opt in
-#: with --resamples N / --min-strength S on logs long enough for half of them to decide
-DEFAULT_RESAMPLES = 0
-#: effect-size floor by default: none (see DEFAULT_RESAMPLES)
-DEFAULT_MIN_STRENGTH = 0.0
+#: stability resamples by default: 3 seeded reruns on all samples, a link kept when 2 of them
+#: select it (docs/causal.md, "Stable links"). One run let the test seed decide (ETH seq_eth: 5
+#: or 6 links per seed; the simulator's human-goal log: d_g -> v at p 0.000 or 0.850 on the same
+#: data); half-subsamples lost the simulator's true links (1 of 4 kept on its 60 s log); 5 or
+#: more reruns cost more and did not make the real sets' graphs more stable (their undecided
+#: links are selected by about half of the seeds)
+DEFAULT_RESAMPLES = 3
+#: effect-size floor by default, in the test's measure (GPDC: distance correlation of the
+#: residuals, whose null mean is ~0.02 at T = 4000): measured on the real sets and the
+#: simulator (docs/causal.md, "Sparse links")
+DEFAULT_MIN_STRENGTH = 0.05
 
 
 def _count_or_auto(name: str, value: int | str) -> int | str:
@@ -105,9 +109,17 @@ class DiscoverParams:
     resamples: int = field(
         default=DEFAULT_RESAMPLES,
         metadata=opt(
-            "Half-subsamples (blocks over agents and time, drawn without replacement) on "
-            "which each link's selection frequency is measured; the graph keeps the links "
+            "Seeded resamples on which each link's selection frequency is measured (reruns "
+            "on all samples, or subsamples: --resample-fraction); the graph keeps the links "
             "selected in at least --min-frequency of them (0 = one run decides)."
+        ),
+    )
+    resample_fraction: float = field(
+        default=1.0,
+        metadata=opt(
+            "Share (0-1] of the blocks in one resample: 1 = every resample is all samples "
+            "with its own test seed; 0.5 = stability selection's half-subsamples (blocks over "
+            "agents and time, without replacement; weak on short logs)."
         ),
     )
     min_frequency: float = field(
@@ -167,6 +179,12 @@ class DiscoverParams:
         at_least("resamples", self.resamples, 0, MAX_RESAMPLES)
         if not (isinstance(self.min_frequency, int | float) and 0 <= self.min_frequency <= 1):
             raise OptionError("min_frequency", f"{self.min_frequency!r}: must lie in [0, 1]")
+        if not (
+            isinstance(self.resample_fraction, int | float) and 0 < self.resample_fraction <= 1
+        ):
+            raise OptionError(
+                "resample_fraction", f"{self.resample_fraction!r}: must lie in (0, 1]"
+            )
         if not (isinstance(self.min_strength, int | float) and self.min_strength >= 0):
             raise OptionError("min_strength", f"{self.min_strength!r}: must be >= 0")
         at_least("block_length", self.block_length, 2)

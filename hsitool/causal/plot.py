@@ -60,10 +60,11 @@ def _layout(names: Sequence[str]) -> dict[str, tuple[float, float]]:
 
 def _frequency_note(graph: CausalGraph) -> str:
     sel = graph.params.get("selection") or {}
-    if sel.get("method") != "stability-selection":
+    kinds = {"stability-selection": "subsamples", "seeded-reruns": "seeded reruns"}
+    if sel.get("method") not in kinds:
         return ""
     return (
-        f"\nf = selection frequency over {sel['resamples']} half-samples "
+        f"\nf = selection frequency over {sel['resamples']} {kinds[sel['method']]} "
         f"(kept: f >= {sel['min_frequency']}, |strength| >= {sel['min_strength']})"
     )
 

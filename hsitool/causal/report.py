@@ -102,10 +102,19 @@ def _selection_lines(sel: dict[str, Any], p: dict[str, Any]) -> list[str]:
         if p.get("bootstrap"):
             return ["", f"Confidence: share of {p['bootstrap']} block-bootstrap resamples."]
         return []
-    if sel.get("method") == "stability-selection":
+    if sel.get("method") == "seeded-reruns":
         rule = (
-            f"Selection: a link is kept when {sel['resamples']} seeded half-subsamples (blocks "
-            f"of {sel['block']} steps over agents and time, without replacement; seed "
+            f"Selection: a link is kept when at least {sel['min_frequency']} of "
+            f"{sel['resamples']} seeded reruns on all samples (test seeds {p.get('seed')} x "
+            f"{sel['resamples']} + 0..{sel['resamples'] - 1}) select it; selected = p < alpha "
+            f"and |strength| >= {sel['min_strength']}. Frequency: that share. Strength and "
+            "p-value: their medians over the reruns."
+        )
+    elif sel.get("method") == "stability-selection":
+        rule = (
+            f"Selection: a link is kept when {sel['resamples']} seeded subsamples of "
+            f"{sel.get('fraction', 0.5)} of the blocks of {sel['block']} steps (over agents "
+            "and time, without replacement; seed "
             f"{p.get('seed')}) select it in at least {sel['min_frequency']} of them; selected = "
             f"p < alpha and |strength| >= {sel['min_strength']}. Frequency: that share. "
             "Strength and p-value: the run on all samples."

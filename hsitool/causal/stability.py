@@ -1,12 +1,23 @@
-"""Stability selection of links: how often PCMCI selects each link on seeded half-subsamples.
+"""Stability of links: how often PCMCI selects each link over seeded resamples.
 
-Each series is cut into non-overlapping blocks of ``block`` steps (the last block takes the
-remainder; a series shorter than two blocks is one block); a resample draws ``fraction`` (half)
-of all blocks, over agents and time, *without replacement*, and joins the drawn blocks that
-follow each other in a series again (so no lagged pair is lost between them, and none bridges a
-gap). PCMCI runs on every resample; a link is *selected* there when it is significant at
-``alpha`` and its strength is at least ``min_strength`` in absolute value. Its *frequency* is
-the share of resamples that select it (Meinshausen & Buhlmann 2010, stability selection).
+Two kinds of resample (``DiscoverParams.resample_fraction``):
+
+- **reruns** (fraction 1, the default): every resample is all the samples, with its own test
+  seed. On real data that seed moves the decisions a lot: gpdc-fast's GP hyper-parameter
+  subsample and Nyström points, the Monte-Carlo null, and through them the PC step's parent
+  sets, which every later MCI test conditions on (ETH seq_eth: 5 or 6 links per seed; the
+  simulator's human-goal log, same data: d_g -> v at p 0.000 or 0.850). Reruns keep the full
+  sample's power, so links that one run finds on a short log survive.
+- **half-subsamples** (fraction 0.5, stability selection, Meinshausen & Buhlmann 2010): each
+  series is cut into non-overlapping blocks of ``block`` steps (the last block takes the
+  remainder; a series shorter than two blocks is one block); a resample draws ``fraction`` of
+  all blocks, over agents and time, *without replacement*, and joins the drawn blocks that
+  follow each other in a series again (so no lagged pair is lost between them, and none
+  bridges a gap). They also cover the variation of the data, but half of a short log is too
+  little for the tests to decide (docs/causal.md, "Stable links").
+
+A link is *selected* in a resample when it is significant at ``alpha`` and its strength is at
+least ``min_strength`` in absolute value; its *frequency* is the share of resamples selecting it.
 
 Why not the bootstrap (drawing with replacement, as ``--bootstrap`` did before): a bootstrap
 resample repeats about a third of its blocks, and moving blocks overlap, so it holds far fewer
@@ -23,6 +34,7 @@ from __future__ import annotations
 
 import logging
 import math
+from dataclasses import dataclass
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -31,11 +43,17 @@ import numpy as np
 from hsitool.causal.data import SeriesSet
 from hsitool.causal.parallel import MapFn, run_pcmci
 
-__all__ = ["DEFAULT_FRACTION", "half_subsample", "selection_frequency"]
+__all__ = [
+    "DEFAULT_FRACTION",
+    "Selection",
+    "half_subsample",
+    "rerun_seeds",
+    "selection_frequency",
+]
 
 log = logging.getLogger(__name__)
 
-#: share of the blocks in one resample (stability selection's n / 2)
+#: share of the blocks in one half-subsample (stability selection's n / 2)
 DEFAULT_FRACTION = 0.5
 
 
@@ -86,32 +104,60 @@ def half_subsample(
     return long or out
 
 
+@dataclass(frozen=True)
+class Selection:
+    """What the resamples say of every link ``[i, j, tau]``.
+
+    ``frequency`` is the share of resamples selecting it; ``strength`` and ``p_value`` are the
+    medians over the resamples (the figures a rerun-based graph reports).
+    """
+
+    frequency: np.ndarray
+    strength: np.ndarray
+    p_value: np.ndarray
+
+
+def rerun_seeds(seed: int, n: int) -> list[int]:
+    """The test seeds of the ``n`` reruns of ``seed``: ``seed * n + b``, so the reruns of two
+    seeds never share a test seed (seed 0's first rerun is the single run of seed 0)."""
+    return [seed * n + b for b in range(n)]
+
+
 def selection_frequency(
     draw: Callable[[int], Sequence[np.ndarray]],
     variables: Sequence[str],
-    n: int,
+    seeds: Sequence[int],
     *,
-    seed: int,
     min_strength: float,
     run: dict[str, Any],
     assumptions: dict[int, dict[tuple[int, int], str]],
     map_fn: MapFn | None = None,
-) -> np.ndarray:
-    """The share of ``n`` resamples (``draw(b)`` gives resample ``b``'s datasets) in which
-    PCMCI selects each link ``[i, j, tau]``: significant and ``|strength| >= min_strength``."""
+    label: str = "half-samples",
+) -> Selection:
+    """PCMCI on resample ``b`` (``draw(b)`` gives its datasets) with test seed ``seeds[b]``:
+    the share selecting each link (significant and ``|strength| >= min_strength``), and the
+    median strength and p-value."""
     from hsitool.progress import progress
 
-    counts = np.zeros((len(variables), len(variables), int(run["tau_max"]) + 1), np.int64)
-    with progress(f"stability ({run['test']}, {n} half-samples)", total=n) as bar:
-        for b in range(n):
-            found, val, _ = run_pcmci(
+    n = len(seeds)
+    shape = (n, len(variables), len(variables), int(run["tau_max"]) + 1)
+    selected = np.zeros(shape, bool)
+    vals, pvals = np.zeros(shape), np.ones(shape)
+    with progress(f"stability ({run['test']}, {n} {label})", total=n) as bar:
+        for b, test_seed in enumerate(seeds):
+            found, val, pval = run_pcmci(
                 list(draw(b)),
                 variables,
-                seed=seed + b + 1,
+                seed=int(test_seed),
                 assumptions=assumptions,
                 map_fn=map_fn,
                 **run,
             )
-            counts += found & (np.abs(val) >= min_strength)
+            selected[b] = found & (np.abs(val) >= min_strength)
+            vals[b], pvals[b] = val, pval
             bar.advance()
-    return np.asarray(counts / n)
+    return Selection(
+        frequency=np.asarray(selected.mean(axis=0)),
+        strength=np.asarray(np.median(vals, axis=0)),
+        p_value=np.asarray(np.median(pvals, axis=0)),
+    )

@@ -55,7 +55,13 @@ def test_moving_obstacles_expected_links_recovered_with_fast_gpdc(sim_dir: Path)
     features, truth = _sim_features(sim_dir, "moving-obstacles", seed=1, duration=60.0)
     graph = discover(features, DiscoverParams(test="gpdc-fast", strict=not (True)))
     assert graph.variables == ["d_g", "v", "risk"]
-    assert truth <= graph.edges()  # recall 1; see the note on d_g <-> risk in docs/causal.md
+    # risk equals a function of v on 91 % of this 60 s log's samples (no obstacle in range), so
+    # v -> risk rests on the other 9 %: one of the 3 seeded reruns selects it; the graph shows
+    # it as a candidate left out with its frequency, not as a link one seed decided
+    assert truth - {("v", "risk")} <= graph.edges()  # see the note on d_g <-> risk
+    left = {(c["source"], c["target"]): c for c in graph.params["selection"]["left_out"]}
+    if ("v", "risk") not in graph.edges():
+        assert 0 < left[("v", "risk")]["frequency"] < 0.6
     assert graph.params["data"]["skipped_agents"] == ["Citi_1"]  # the robot has no goal
 
 

@@ -16,7 +16,7 @@ from hsitool.causal.data import Series, SeriesSet, block_bootstrap
 from hsitool.causal.discover import _link_assumptions
 from hsitool.causal.parallel import run_pcmci
 from hsitool.causal.params import DiscoverParams
-from hsitool.causal.stability import half_subsample
+from hsitool.causal.stability import half_subsample, rerun_seeds
 from hsitool.errors import OptionError
 
 
@@ -79,7 +79,13 @@ def test_half_subsamples_select_false_links_at_alpha_unlike_the_bootstrap() -> N
 def test_graph_keeps_links_by_frequency_and_reports_what_it_left_out() -> None:
     graph = discover(
         simulate_scm("human-goal", seed=0, length=300),
-        DiscoverParams(test="parcorr", resamples=10, min_strength=0.1, require=["theta_g->v"]),
+        DiscoverParams(
+            test="parcorr",
+            resamples=10,
+            resample_fraction=0.5,
+            min_strength=0.1,
+            require=["theta_g->v"],
+        ),
     )
     freq = {(x.source, x.target): x.confidence for x in graph.links}
     assert all(freq[e] is not None and freq[e] >= 0.9 for e in expected_links("human-goal"))
@@ -106,11 +112,55 @@ def test_former_bootstrap_option_sets_the_resamples(
     make_features: Callable[..., Path], tmp_path: Path
 ) -> None:
     features = make_features("human-goal", seed=1, length=200)
-    graph = run_discover(features, tmp_path / "g", DiscoverParams(test="parcorr", bootstrap=4))
+    graph = run_discover(
+        features, tmp_path / "g", DiscoverParams(test="parcorr", bootstrap=4, resample_fraction=0.5)
+    )
     assert graph.params["selection"]["resamples"] == 4
     md = (tmp_path / "g" / "graph.md").read_text()
-    assert "| frequency |" in md and "4 seeded half-subsamples" in md
+    assert "| frequency |" in md and "4 seeded subsamples of 0.5" in md
     with pytest.raises(OptionError, match="min_frequency"):
         discover(
             simulate_scm("human-goal", seed=0), DiscoverParams(test="parcorr", min_frequency=1.5)
         )
+
+
+def test_reruns_use_distinct_seeds_per_seed() -> None:
+    assert rerun_seeds(0, 5) == [0, 1, 2, 3, 4]  # seed 0's first rerun is its single run
+    assert rerun_seeds(3, 5) == [15, 16, 17, 18, 19]
+    assert not set(rerun_seeds(1, 5)) & set(rerun_seeds(2, 5))
+
+
+def test_reruns_of_a_seed_free_test_equal_the_single_run() -> None:
+    """ParCorr's analytic p-values do not depend on the seed: 5 reruns on all samples select
+    every link 0 or 5 times, and keep exactly the single run's graph, figures included."""
+    table = simulate_scm("human-goal", seed=0, length=300)
+    one = discover(table, DiscoverParams(test="parcorr", resamples=0))
+    five = discover(table, DiscoverParams(test="parcorr", resamples=5))
+    assert five.params["selection"]["method"] == "seeded-reruns"
+    assert five.params["selection"]["fraction"] == 1.0
+    assert five.edges() == one.edges() and five.edges()
+    assert all(x.confidence == 1.0 for x in five.links)
+    assert [(x.strength, x.p_value) for x in five.links] == [
+        (x.strength, x.p_value) for x in one.links
+    ]
+
+
+@pytest.mark.slow
+def test_reruns_keep_the_links_a_majority_of_seeds_select(
+    make_features: Callable[..., Path],
+) -> None:
+    """gpdc-fast depends on its seed (GP subsamples, Monte-Carlo null): the rerun graph keeps
+    a link exactly when at least 3 of the 5 seeded single runs select it."""
+    features = make_features("human-goal", seed=2, length=300)
+    five = discover(features, DiscoverParams(test="gpdc-fast", resamples=5, min_strength=0.0))
+    votes: dict[tuple[str, str], int] = {}
+    for s in rerun_seeds(0, 5):
+        single = discover(
+            features, DiscoverParams(test="gpdc-fast", resamples=0, min_strength=0.0, seed=s)
+        )
+        for e in single.edges():
+            votes[e] = votes.get(e, 0) + 1
+    assert five.edges() == {e for e, n in votes.items() if n >= 3}
+    assert {(x.source, x.target): x.confidence for x in five.links} == {
+        e: n / 5 for e, n in votes.items() if n >= 3
+    }
