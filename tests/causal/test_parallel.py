@@ -50,7 +50,7 @@ def test_split_gives_the_serial_graph_json(
     assert (tmp_path / "builtin" / "graph.json").read_text() == serial
     assert (tmp_path / "rec" / "graph.json").read_text() == serial
     assert graph.links  # a real graph, not an empty agreement
-    runs = 1 + int(options.get("bootstrap", 0))
+    runs = int(options.get("bootstrap", 0)) or 1  # reruns on all samples: no separate run
     assert recorder.calls == [("pc_target", 3), ("mci_target", 3)] * runs
 
 
