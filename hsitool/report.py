@@ -31,11 +31,28 @@ def write_report(
     from hsitool.causal.report import lag_text, metrics_markdown, trace_name
 
     table = _table_lines(metrics_markdown(prediction))
+    sel = graph.params.get("selection") or {}
+    runs = int(sel.get("resamples") or 0)
+    kind = "reruns" if sel.get("method") == "seeded-reruns" else "resamples"
+
+    def chosen(conf: float | None) -> str:
+        if conf is None:
+            return ""
+        if runs:
+            return f", selected in {round(conf * runs)} of {runs} seeded {kind}"
+        return f", confidence {conf:.2f}"
+
     links = "\n".join(
         f"- {x.source}(t-{x.lag}) -> {x.target}(t): strength {x.strength:.3f}, "
-        f"p {x.p_value:.3g}" + ("" if x.confidence is None else f", confidence {x.confidence:.2f}")
+        f"p {x.p_value:.3g}" + chosen(x.confidence)
         for x in graph.links
     )
+    left = sel.get("left_out") or []
+    if left:
+        links += "\n- left out: " + "; ".join(
+            f"{c['source']} -> {c['target']} ({c['reason']}, strength {abs(c['strength']):.3f})"
+            for c in left
+        )
     data = graph.params.get("data", {})
     pred_skipped = prediction.split.get("skipped_by_reason") or {}
     lines = [

@@ -87,6 +87,10 @@ def test_pipeline_on_simulator_mcap(
     report = (out / "report.md").read_text()
     # the rate the run used (the log's 10 Hz under rate=auto), never null
     assert '"resolved_rate_hz": 10.0' in report
+    # every link says how many of the 3 seeded reruns selected it (parcorr: all of them; it
+    # finds the moving-obstacles log's linear links, none of human-goal's nonlinear ones)
+    if scenario == "moving-obstacles":
+        assert result.graph.links and "selected in 3 of 3 seeded reruns" in report
     humans = "2 of 2" if scenario == "human-goal" else "2 of 3"  # the robot has no goal
     assert re.search(rf"goal coverage [\d.]+ % of samples, {humans} agents", report)
     # unusable agents (the goal-less robot) are left out and counted by reason, not fatal
