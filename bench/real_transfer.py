@@ -103,6 +103,9 @@ PAIRS = [
     ("magni_alone", "magni_hri"),
     ("sim_robot", "sim_no_robot"),
 ]
+#: floor -1: discover's default selection, or these fields (``--resamples``, ``--min-strength``)
+SELECTION: dict[str, Any] = {}
+SELECTION_TAG = "default"
 #: graphs needed: the in-domain sets and the transfer sources
 GRAPH_SETS = list(dict.fromkeys([*IN_DOMAIN, *(s for s, _ in PAIRS)]))
 
@@ -184,13 +187,15 @@ def graph_for(
     from hsitool.causal import CausalGraph, run_discover
     from hsitool.causal.params import DiscoverParams
 
-    gdir = work / name / (f"g_default_tau{tau_max}" if default else f"g_tau{tau_max}_s{seed}")
+    gdir = (
+        work / name / (f"g_{SELECTION_TAG}_tau{tau_max}" if default else f"g_tau{tau_max}_s{seed}")
+    )
     info_path = gdir / "cost.json"
     if info_path.is_file():
         return CausalGraph.read(gdir / "graph.json"), json.loads(info_path.read_text())
     fdir = features(work, name)
     if default:
-        prm = DiscoverParams(tau_max=tau_max, train_fraction=0.7, seed=seed)
+        prm = DiscoverParams(tau_max=tau_max, train_fraction=0.7, seed=seed, **SELECTION)
     else:
         prm = DiscoverParams(
             tau_max=tau_max, resamples=0, min_strength=0.0, train_fraction=0.7, seed=seed
@@ -316,7 +321,8 @@ def run(work: Path, floors: list[float], taus: list[int], only: list[str] | None
                 source = test if train is None else train
                 if only and source not in only and test not in only:
                     continue
-                key = f"predict|{source}->{test}|floor{floor}|tau{tau}"
+                fl = f"floor{floor}" if floor >= 0 else SELECTION_TAG
+                key = f"predict|{source}->{test}|{fl}|tau{tau}"
                 if key in done:
                     continue
                 src = SETS[source][0]
@@ -324,7 +330,7 @@ def run(work: Path, floors: list[float], taus: list[int], only: list[str] | None
                     continue
                 if floor < 0:  # discover's defaults (stability selection, its floor)
                     gf, gcost = graph_for(work, source, tau, default=True)
-                    gkey = f"graph|{source}|tau{tau}|default"
+                    gkey = f"graph|{source}|tau{tau}|{SELECTION_TAG}"
                     if gkey not in done:
                         done.add(gkey)
                         _append(
@@ -349,7 +355,7 @@ def run(work: Path, floors: list[float], taus: list[int], only: list[str] | None
                 else:
                     g, _ = graph_for(work, source, tau)
                     gf = floored(g, floor)
-                tag = f"{source}_floor{floor}_tau{tau}"
+                tag = f"{source}_{fl}_tau{tau}"
                 print(f"{time.strftime('%H:%M:%S')} {key} (load {_load():.1f})", flush=True)
                 out = predict_run(work, gf, test, train, tag, keep_traces=True)
                 out.update(
@@ -358,6 +364,7 @@ def run(work: Path, floors: list[float], taus: list[int], only: list[str] | None
                     test=test,
                     transfer=train is not None,
                     floor=floor,
+                    selection=fl,
                     tau_max=tau,
                     links=_link_text(gf),
                 )
@@ -537,7 +544,8 @@ def compact(work: Path) -> str:
                 _f(m["constant_velocity"]),
             ]
             out.append(
-                f"| {name} | {r['tau_max']} | {r['floor']} | {len(r['links'])} of "
+                f"| {name} | {r['tau_max']} | {r.get('selection', r['floor'])} | "
+                f"{len(r['links'])} of "
                 f"{6 * r['tau_max']} | " + " | ".join(cells) + " |"
             )
     return "\n".join(out)
@@ -634,6 +642,8 @@ def main() -> None:
     ap.add_argument("--tau", type=int, nargs="+", default=[1], help="tau_max values.")
     ap.add_argument("--only", nargs="*", default=None, help="Only these sets.")
     ap.add_argument("--features-only", action="store_true", help="Build the features and stop.")
+    ap.add_argument("--resamples", type=int, default=None, help="Floor -1: resamples.")
+    ap.add_argument("--min-strength", type=float, default=None, help="Floor -1: its floor.")
     ap.add_argument("--summary", action="store_true", help="Print the tables and stop.")
     ap.add_argument("--full", action="store_true", help="With --summary: every variable's row.")
     args = ap.parse_args()
@@ -650,6 +660,13 @@ def main() -> None:
             cpu = _cpu()
             print(name, features(args.work, name), f"{_cpu() - cpu:.1f} s CPU", flush=True)
         return
+    global SELECTION_TAG
+    if args.resamples is not None:
+        SELECTION["resamples"] = args.resamples
+    if args.min_strength is not None:
+        SELECTION["min_strength"] = args.min_strength
+    if SELECTION:
+        SELECTION_TAG = "sel" + "_".join(f"{k}{v}" for k, v in sorted(SELECTION.items()))
     run(args.work, args.floors, args.tau, args.only)
 
 
