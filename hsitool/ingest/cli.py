@@ -31,10 +31,15 @@ _HELP: dict[str, tuple[str, str]] = {
     """,
     ),
     Format.MAGNI: (
-        "THÖR-MAGNI recording CSV (16 header rows).",
+        "THÖR-MAGNI recording CSV (16 header rows) or LHMP challenge tracklet CSV.",
         """Convert a THÖR-MAGNI recording (centroids, roles, duplicate frames dropped) to MCAP.
 
+    A challenge tracklet file (header Time,frame_id,x,y,z,ag_id,data_label,...,tracklet_id;
+    metres) is recognised by its header: one agent per tracklet_id, kind from data_label.
+
     Example: hsitool ingest thor-magni THOR-Magni_120522_SC1A_R1.csv -o sc1a_r1.mcap
+
+    Example: hsitool ingest thor-magni challenge_Scenario_5_tracklets_2.5Hz.csv -o sc5.mcap
     """,
     ),
     Format.ATC: (

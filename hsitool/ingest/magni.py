@@ -7,6 +7,13 @@ N_BODIES, BODY_NAMES, BODY_ROLES, ...), a column header ``Frame, Time, <Body> - 
 (DARKO_Robot -> robot, LO1 -> object, helmets -> human). Repeated ``Frame`` rows are dropped
 and counted (``duplicate_frame``); a body without a centroid at a frame is ``no_position``.
 Row accounting counts one candidate state per body and frame.
+
+The LHMP challenge's **tracklet files** (``challenge_Scenario_<k>_tracklets_<f>Hz.csv``: one
+header line ``Time, frame_id, x, y, z, ag_id, data_label, ..., tracklet_id`` and one row per
+tracklet and frame, in metres, sorted by agent) are recognised by that header and read as
+long-format tracks: one agent per ``tracklet_id`` (the helmet ids ``ag_id`` are shared by
+different people at one time), the kind from ``data_label`` (its role), sorted into time
+order (:mod:`hsitool.ingest.csvtracks`).
 """
 
 from __future__ import annotations
@@ -72,9 +79,49 @@ def parse_magni_header(src: Path) -> tuple[dict[str, list[str]], list[str], int,
     return keys, names, offset, len(lines) + 2
 
 
+#: the columns that make a CSV a THÖR-MAGNI tracklet file (the LHMP challenge's layout)
+TRACKLET_COLUMNS = ("Time", "x", "y", "z", "ag_id", "data_label", "tracklet_id")
+
+
+def is_tracklet_file(src: Path) -> bool:
+    """Whether ``src``'s first line is the column header of a THÖR-MAGNI tracklet file."""
+    try:
+        with open(src, encoding="utf-8", errors="replace") as fh:
+            first = fh.readline(65_536)
+    except OSError:
+        return False  # the converter's own reading names the problem
+    names = {c.strip().strip('"') for c in first.split(",")}
+    return set(TRACKLET_COLUMNS) <= names
+
+
 def convert_magni(src: Path, out: Path, ctx: ConvertContext, params: MagniIngest) -> WriteSummary:
-    """Stream a THÖR-MAGNI CSV into an MCAP log."""
+    """Stream a THÖR-MAGNI CSV (a recording, or a challenge tracklet file) into an MCAP log."""
+    if is_tracklet_file(src):
+        return _convert_tracklets(src, out, ctx, params)
     return convert_text(src, out, ctx, params, MagniAdapter(src, ctx, params))
+
+
+def _convert_tracklets(
+    src: Path, out: Path, ctx: ConvertContext, params: MagniIngest
+) -> WriteSummary:
+    """A tracklet file as long-format tracks: agent = tracklet, kind = role, metres."""
+    from dataclasses import fields
+
+    from hsitool.ingest.csvtracks import convert_csv
+    from hsitool.ingest.params import CsvIngest, IngestParams
+
+    common = {f.name: getattr(params, f.name) for f in fields(IngestParams) if f.init}
+    csv = CsvIngest(
+        **common,
+        time="Time",
+        id="tracklet_id",
+        x="x",
+        y="y",
+        z="z",
+        kind_col="data_label",
+        units="m",
+    )
+    return convert_csv(src, out, ctx, csv)
 
 
 def _body_count(src: Path, keys: dict[str, list[str]]) -> int:

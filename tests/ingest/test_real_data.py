@@ -129,3 +129,24 @@ def test_thor_magni_tracklets(tmp_path: Path) -> None:
     assert -12 < x.min() < x.max() < 12 and -6 < y.min() < y.max() < 6
     assert 1.2 < np.median(z) < 2.0  # helmet height in metres
     assert np.all(np.diff(table["t"].to_numpy()) >= 0)
+
+
+def test_thor_magni_command_reads_a_challenge_tracklet_file(tmp_path: Path) -> None:
+    """`ingest thor-magni` on the challenge tracklet CSV as a new user runs it: no column
+    options, one agent per tracklet (helmet ids are shared by people at one time), kinds from
+    data_label, every row kept."""
+    src = _need(REAL / "thor_magni" / "challenge_Scenario_5_tracklets_2.5Hz.csv")
+    out = tmp_path / "sc5.mcap"
+    proc = _cli("ingest", "thor-magni", str(src), "-o", str(out), "--run", "sc5")
+    assert proc.returncode == 0, proc.stderr
+    import pyarrow.csv as pcsv
+
+    raw = pcsv.read_csv(src)
+    meta = read_metadata(out)
+    assert int(meta["rows_read"]) == int(meta["rows_written"]) == raw.num_rows
+    table = pa.Table.from_batches(list(read_tracks(out)))
+    tracklets = {str(int(t)) for t in raw["tracklet_id"].to_pylist()}  # written as 102.0
+    assert set(table["agent_id"].to_pylist()) == {f"thor-magni/sc5/{t}" for t in tracklets}
+    assert np.all(np.diff(table["t"].to_numpy()) >= 0)
+    kinds = set(read_agents(out)["kind"].to_pylist())
+    assert "human" in kinds, kinds
